@@ -1,0 +1,40 @@
+"""The numeric core: pure functions on numpy arrays, batched over leading axes.
+
+This package imports only numpy and scipy, so it can be used anywhere without pulling in
+plotting, database or web libraries.
+"""
+
+from jointscope.signal.excitation import SweepCheck, band_noise, stepped_sine, sweep, sweep_check
+from jointscope.signal.frf import FRF, FRF_FORMS, convert_form, estimate_frf
+from jointscope.signal.hilbert import hilbert_frf
+from jointscope.signal.indicators import (
+    RatioDb,
+    ShapeMoments,
+    compute_indicators,
+    npr,
+    peak_ratio,
+    ratio_db,
+    rms_ratio,
+    shape_moments,
+)
+
+__all__ = [
+    "FRF",
+    "FRF_FORMS",
+    "RatioDb",
+    "ShapeMoments",
+    "SweepCheck",
+    "band_noise",
+    "compute_indicators",
+    "convert_form",
+    "estimate_frf",
+    "hilbert_frf",
+    "npr",
+    "peak_ratio",
+    "ratio_db",
+    "rms_ratio",
+    "shape_moments",
+    "stepped_sine",
+    "sweep",
+    "sweep_check",
+]

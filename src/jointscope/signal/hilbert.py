@@ -1,0 +1,433 @@
+"""Hilbert transform of a frequency response function.
+
+Definition (forward Fourier transform e^{-j2πft}): over the two-sided spectrum,
+G(−f) = conj G(f),
+
+    H(f) = (j/π) · PV ∫ G(φ) / (φ − f) dφ,
+
+so that a causal linear FRF satisfies H = G exactly, and a mismatch reveals nonlinearity.
+Inertance does not vanish at high frequency, so the transform works on mobility (or
+receptance) and converts back (thesis §3.1.4).
+
+Three methods:
+
+``exact`` (default)
+    The principal value by Maclaurin's odd-line rule: the kernel −2j/(π n) on odd line
+    offsets n only, applied as a linear (not circular) FFT convolution, plus the analytic
+    transform of an asymptotic tail fitted at the band edge. On the analytic SDOF of
+    thesis §3.1.4 this gives rms(|H/G| − 1) ≈ 0.002 over 1–25.6 Hz, where the thesis's
+    procedure gives ≈ 0.1.
+``kao``
+    The procedure of thesis Appendices A/B, faithfully: kernel −j/(π n) on every line,
+    circular FFT convolution, optional null buffer; for reproducing its figures.
+``quadrature``
+    Direct principal-value integration of the piecewise-linear interpolant, with the same
+    tail; O(n²), a slow independent cross-check.
+
+All methods take G of shape (..., n_freq) on a uniform grid that starts at f = 0 or at
+f = df, and return H on the same lines with the same shape.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from scipy import fft as sp_fft
+from scipy import special
+
+from jointscope.errors import SignalError
+from jointscope.signal.frf import convert_form
+
+METHODS = ("exact", "kao", "quadrature")
+WORK_FORMS = {"mobility": 1, "receptance": 2}
+
+
+def _grid(f: np.ndarray) -> tuple[float, bool]:
+    """Line spacing and whether line 0 (f = 0) is missing; raises on a bad grid."""
+    f = np.asarray(f, dtype=float)
+    if f.ndim != 1 or f.size < 4:
+        raise SignalError(f"frequency lines must be a 1-D array of at least 4 lines, got {f.shape}")
+    df = f[1] - f[0]
+    if not df > 0:
+        raise SignalError("frequency lines must increase")
+    if not np.allclose(np.diff(f), df, rtol=1e-6, atol=0):
+        raise SignalError("Hilbert transform needs uniformly spaced frequency lines")
+    if abs(f[0]) <= 1e-6 * df:
+        return float(df), False
+    if abs(f[0] - df) <= 1e-6 * df:
+        return float(df), True
+    raise SignalError(
+        f"frequency lines must start at 0 or at df = {df:g} Hz, got f[0] = {f[0]:g} Hz"
+    )
+
+
+def _full_grid(f: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    G = np.asarray(G, dtype=complex)
+    if G.shape[-1] != np.shape(f)[-1]:
+        raise SignalError(
+            f"G has {G.shape[-1]} values on its last axis but there are {np.shape(f)[-1]} lines"
+        )
+    if not np.all(np.isfinite(G)):
+        raise SignalError("FRF contains NaN or Inf values")
+    df, missing_dc = _grid(f)
+    if missing_dc:
+        G = np.concatenate([np.zeros(G.shape[:-1] + (1,), complex), G], axis=-1)
+    n = G.shape[-1]
+    return df * np.arange(n), G, df, missing_dc
+
+
+def _to_work(f: np.ndarray, G: np.ndarray, form: str, work_form: str) -> np.ndarray:
+    if work_form not in WORK_FORMS:
+        raise SignalError(f"work_form must be one of {tuple(WORK_FORMS)}, got {work_form!r}")
+    W = convert_form(f, G, form, work_form)
+    W[..., 0] = 0.0  # the work form vanishes at DC (it is 0/0 after a division)
+    return W
+
+
+# --- tail model --------------------------------------------------------------------------
+#
+# Above the band edge F the inertance of a structure tends to its mass line and the
+# remaining modes add terms in 1/s (s = j2πf):  G(f) ≈ Σ_p a_p s^{-p},  p = 0..terms-1.
+# The coefficients are fitted by least squares over the top lines of the band. In the
+# work form (mobility: G/s, receptance: G/s²) the tail is Σ_p a_p s^{-(p+q)}. Its Hilbert
+# transform on the data lines is linear in a_p and conj(a_p) with data-independent
+# weights, which are computed once per grid and cached.
+
+
+def _fit_tail(f: np.ndarray, G: np.ndarray, terms: int, fraction: float) -> np.ndarray:
+    """Least-squares coefficients a_p of G ≈ Σ a_p s^{-p} over the top lines; (..., terms)."""
+    n = f.size
+    n_fit = max(int(round(fraction * n)), 2 * terms, 3)
+    n_fit = min(n_fit, n - 1)
+    s = 2j * np.pi * f[n - n_fit :]
+    A = np.stack([s ** (-p) for p in range(terms)], axis=-1)  # (n_fit, terms)
+    # Scale columns for conditioning; solve for every batch member at once.
+    scale = np.linalg.norm(A, axis=0)
+    pinv = np.linalg.pinv(A / scale)  # (terms, n_fit)
+    coef = np.einsum("pk,...k->...p", pinv, G[..., n - n_fit :]) / scale
+    return coef
+
+
+def _odd_tail_sums_first(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """T⁺(k) = Σ_{i≥n, i−k odd} 1/(i(i−k)),  T⁻(k) = Σ_{i≥n, i+k odd} 1/(i(i+k)), exactly."""
+    k = np.arange(n, dtype=float)
+    i0 = np.where((n - k) % 2 == 1, n, n + 1).astype(float)
+    u0 = np.where((n + k) % 2 == 1, n, n + 1).astype(float)
+    tp = np.empty(n)
+    tm = np.empty(n)
+    kk = k[1:]
+    tp[1:] = (special.digamma(i0[1:] / 2) - special.digamma((i0[1:] - kk) / 2)) / (2 * kk)
+    tm[1:] = (special.digamma((u0[1:] + kk) / 2) - special.digamma(u0[1:] / 2)) / (2 * kk)
+    tp[0] = special.polygamma(1, i0[0] / 2) / 4
+    tm[0] = special.polygamma(1, u0[0] / 2) / 4
+    return tp, tm
+
+
+def _odd_tail_sums(n: int, power: int, extent: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """T⁺_P(k) = Σ_{i≥n, i−k odd} 1/(i^P (i−k)) and T⁻_P(k) = Σ_{i≥n, i+k odd} 1/(i^P (i+k)).
+
+    P = 1 in closed form (digamma); P ≥ 2 by direct summation to ``extent * n`` lines plus
+    the integral estimate of the remainder, relative error below 1e-9 of the term.
+    """
+    if power == 1:
+        return _odd_tail_sums_first(n)
+    k = np.arange(n)
+    tp = np.zeros(n)
+    tm = np.zeros(n)
+    stop = extent * n
+    chunk = max(1, 4_000_000 // n)
+    for a in range(n, stop, chunk):
+        i = np.arange(a, min(a + chunk, stop))
+        ip = 1.0 / i.astype(float) ** power
+        odd_p = ((i[None, :] - k[:, None]) % 2) == 1  # i − k odd ⇔ i + k odd
+        tp += np.sum(np.where(odd_p, ip / (i[None, :] - k[:, None]), 0.0), axis=1)
+        tm += np.sum(np.where(odd_p, ip / (i[None, :] + k[:, None]), 0.0), axis=1)
+    # Σ over every other i > stop of i^{-(P+1)} (1 + O(k/i)) ≈ stop^{-P} / (2P).
+    tail = 1.0 / (2.0 * power * float(stop) ** power)
+    tp += tail * (1 + k / stop)
+    tm += tail * (1 - k / stop)
+    return tp, tm
+
+
+@lru_cache(maxsize=64)
+def _tail_weights(n: int, q: int, terms: int) -> tuple[np.ndarray, np.ndarray]:
+    """Weights B⁺, B⁻ of shape (terms, n): HT of the unit tail term s^{-(p+q)} at df = 1.
+
+    The discrete odd-line rule over the lines |i| ≥ n of the tail a s^{-P} (positive side)
+    and conj(a) s^{-P} (negative side) gives (2j/π) Σ t_i / (i − k); with s = j2π i this is
+    B⁺_P(k) = (2j/π) (j2π)^{-P} T⁺_P(k) and B⁻_P(k) = −(2j/π) (−j2π)^{-P} T⁻_P(k).
+    """
+    bp = np.empty((terms, n), complex)
+    bm = np.empty((terms, n), complex)
+    for p in range(terms):
+        power = p + q
+        tp, tm = _odd_tail_sums(n, power)
+        bp[p] = (2j / np.pi) * (2j * np.pi) ** (-power) * tp
+        bm[p] = -(2j / np.pi) * (-2j * np.pi) ** (-power) * tm
+    bp.setflags(write=False)
+    bm.setflags(write=False)
+    return bp, bm
+
+
+def _tail_correction(
+    f: np.ndarray, G: np.ndarray, df: float, q: int, terms: int, fraction: float
+) -> np.ndarray:
+    coef = _fit_tail(f, G, terms, fraction)  # (..., terms)
+    bp, bm = _tail_weights(f.size, q, terms)
+    powers = df ** (-(np.arange(terms) + q))  # s^{-P} = df^{-P} (j2π i)^{-P}
+    return np.einsum("...p,pk->...k", coef * powers, bp) + np.einsum(
+        "...p,pk->...k", np.conj(coef) * powers, bm
+    )
+
+
+# --- exact: odd-line kernel, linear convolution -------------------------------------------
+
+
+@lru_cache(maxsize=32)
+def _odd_kernel_fft(n: int) -> tuple[int, np.ndarray]:
+    """FFT of the odd-line kernel c(m) = −2j/(π m), m odd, for a two-sided grid of 2n−1 lines."""
+    length = 2 * n - 1
+    m = np.arange(-(length - 1), length)
+    c = np.zeros(m.size, complex)
+    odd = m % 2 != 0
+    c[odd] = -2j / (np.pi * m[odd])
+    nfft = sp_fft.next_fast_len(length + c.size - 1)
+    kernel = sp_fft.fft(c, nfft)
+    kernel.setflags(write=False)
+    return nfft, kernel
+
+
+def _two_sided(W: np.ndarray) -> np.ndarray:
+    """Lines −(n−1)..(n−1) from lines 0..n−1, using W(−f) = conj W(f)."""
+    return np.concatenate([np.conj(W[..., :0:-1]), W], axis=-1)
+
+
+def _exact_core(W: np.ndarray) -> np.ndarray:
+    n = W.shape[-1]
+    nfft, kernel = _odd_kernel_fft(n)
+    conv = sp_fft.ifft(sp_fft.fft(_two_sided(W), nfft, axis=-1) * kernel, axis=-1)
+    # Full convolution index of line k: (k + n − 1) for the data plus (2n − 2) for the kernel.
+    start = (n - 1) + (2 * n - 2)
+    return conv[..., start : start + n]
+
+
+def hilbert_exact(
+    f: np.ndarray,
+    G: np.ndarray,
+    *,
+    form: str = "inertance",
+    work_form: str = "mobility",
+    tail: bool = True,
+    tail_terms: int = 3,
+    tail_fraction: float = 0.05,
+) -> np.ndarray:
+    """HT by the odd-line rule with linear convolution and an analytic tail.
+
+    Parameters
+    ----------
+    f : ndarray, shape (n_freq,)
+        Uniform lines [Hz] starting at 0 or at df.
+    G : ndarray, shape (..., n_freq), complex
+        FRF in form ``form``.
+    form : str
+        Form of ``G`` (receptance, mobility or inertance).
+    work_form : {"mobility", "receptance"}
+        Form in which the transform is taken (must vanish at high frequency).
+    tail : bool
+        Add the transform of the fitted tail above the band edge (recommended).
+    tail_terms : int
+        Terms of the tail model G ≈ Σ_{p<terms} a_p (j2πf)^{-p}; 1 is the mass line.
+    tail_fraction : float
+        Fraction of the band's top lines used to fit the tail.
+
+    Returns
+    -------
+    ndarray, shape (..., n_freq), complex
+        HTF in form ``form`` on the lines of ``f``.
+    """
+    fg, Gg, df, missing_dc = _full_grid(f, G)
+    W = _to_work(fg, Gg, form, work_form)
+    Hw = _exact_core(W)
+    if tail:
+        if tail_terms < 1:
+            raise SignalError(f"tail_terms must be at least 1, got {tail_terms}")
+        Gi = convert_form(fg, Gg, form, "inertance")
+        Hw = Hw + _tail_correction(fg, Gi, df, WORK_FORMS[work_form], tail_terms, tail_fraction)
+    H = convert_form(fg, Hw, work_form, form)
+    return H[..., 1:] if missing_dc else H
+
+
+# --- kao: thesis Appendix A/B -------------------------------------------------------------
+
+
+def hilbert_kao(
+    f: np.ndarray,
+    G: np.ndarray,
+    *,
+    form: str = "inertance",
+    work_form: str = "mobility",
+    null_buffer: float = 1.0,
+) -> np.ndarray:
+    """HT as in thesis Appendices A/B (kernel on every line, circular convolution).
+
+    The two-sided spectrum of period 2·(n + n_null) lines is laid out as
+    [W_0..W_{n−1}, n_null zeros, Nyquist, n_null zeros, conj W_{n−1}..conj W_1], the kernel
+    −j/(π k df) is sampled on every line k ≠ 0 up to the Nyquist line, and the product of
+    their inverse FFTs is transformed back and scaled by the period times df (Eq. 3.38).
+    Without a null buffer the Nyquist line holds Re(W_{n−1})/2 (Appendix B); with one, 0.
+
+    The thesis's range extension is obtained by passing G over the extended range and
+    reading the result on the analysis band only.
+
+    Parameters
+    ----------
+    null_buffer : float
+        Zero lines appended, as a fraction of the data lines: 0 none (Fig. 3.1a),
+        1 a complete buffer (Fig. 3.1b, Appendix B), 0.5 a half buffer (Fig. 3.3b).
+
+    Other parameters are as in :func:`hilbert_exact`.
+    """
+    if not null_buffer >= 0:
+        raise SignalError(f"null_buffer must be >= 0, got {null_buffer!r}")
+    fg, Gg, df, missing_dc = _full_grid(f, G)
+    W = _to_work(fg, Gg, form, work_form)
+    n = W.shape[-1]
+    n_null = int(round(null_buffer * n))
+    lines = n + n_null  # TN in the thesis: lines 0..TN−1, Nyquist at TN
+    period = 2 * lines
+    nyquist = np.zeros(W.shape[:-1] + (1,), complex)
+    if n_null == 0:
+        nyquist[..., 0] = W[..., -1].real / 2
+    zeros = np.zeros(W.shape[:-1] + (n_null,), complex)
+    spectrum = np.concatenate([W, zeros, nyquist, zeros, np.conj(W[..., :0:-1])], axis=-1)
+    k = np.arange(1, lines)
+    sgn = -1j / (np.pi * k * df)
+    kernel = np.concatenate([[0.0], sgn, [0.0], -sgn[::-1]])
+    Hs = sp_fft.fft(sp_fft.ifft(spectrum, axis=-1) * sp_fft.ifft(kernel), axis=-1)
+    Hw = Hs[..., :n] * period * df
+    H = convert_form(fg, Hw, work_form, form)
+    return H[..., 1:] if missing_dc else H
+
+
+# --- quadrature: direct principal value ----------------------------------------------------
+
+
+def _tail_integral_weights(f: np.ndarray, q: int, terms: int) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous analogue of :func:`_tail_weights`: (j/π) ∫_{|φ|>F} s^{-P}/(φ − f) dφ.
+
+    With r = f/F, ∫_F^∞ φ^{-P}/(φ − f) dφ = F^{-P} I_P(r), I_P(r) = Σ_{m≥P} r^{m−P}/m, and the
+    negative side gives −(−1)^P F^{-P} I_P(−r). At the edge line (r = 1) the logarithmic
+    singularity of the tail pairs with that of the last data interval in the principal value;
+    both are dropped, i.e. −ln(1 − r) is read as ln(n − 1) with distances in lines.
+    """
+    F = f[-1]
+    r = f / F
+    bp = np.empty((terms, f.size), complex)
+    bm = np.empty((terms, f.size), complex)
+
+    def integral(power: int, x: np.ndarray) -> np.ndarray:
+        out = np.empty_like(x)
+        small = np.abs(x) < 0.5
+        m = np.arange(power, power + 60)
+        out[small] = np.sum(x[small, None] ** (m - power) / m, axis=1)
+        xb = x[~small]
+        head = sum(xb**j / j for j in range(1, power))
+        edge = xb >= 1.0
+        log_term = np.empty_like(xb)
+        log_term[~edge] = -np.log1p(-xb[~edge])
+        log_term[edge] = np.log(f.size - 1)
+        out[~small] = (log_term - head) / xb**power
+        return out
+
+    for p in range(terms):
+        power = p + q
+        coef = (1j / np.pi) * (2j * np.pi) ** (-power) * F ** (-power)
+        bp[p] = coef * integral(power, r)
+        bm[p] = coef * (-((-1.0) ** power)) * integral(power, -r)
+    return bp, bm
+
+
+def hilbert_quadrature(
+    f: np.ndarray,
+    G: np.ndarray,
+    *,
+    form: str = "inertance",
+    work_form: str = "mobility",
+    tail: bool = True,
+    tail_terms: int = 3,
+    tail_fraction: float = 0.05,
+) -> np.ndarray:
+    """HT by direct principal-value integration of the piecewise-linear interpolant.
+
+    On each interval [φ_i, φ_{i+1}] the interpolant is linear, so ∫ W/(φ − f) dφ is
+    ΔW + W_lin(f) · ln|(φ_{i+1} − f)/(φ_i − f)| in closed form; at a node the two
+    logarithmic singularities cancel in the principal value. O(n²) per spectrum.
+    Parameters are as in :func:`hilbert_exact`; the tail is integrated in closed form.
+    """
+    fg, Gg, df, missing_dc = _full_grid(f, G)
+    W = _to_work(fg, Gg, form, work_form)
+    n = W.shape[-1]
+    two = _two_sided(W)  # nodes −(n−1)..(n−1), in units of df
+    nodes = np.arange(-(n - 1), n, dtype=float)
+    dW = np.diff(two, axis=-1)  # (..., 2n−2)
+    Hw = np.empty(W.shape, complex)
+    for k in range(n):
+        d = nodes - k  # node positions relative to the target line
+        with np.errstate(divide="ignore"):
+            logs = np.log(np.abs(d))
+        logs[n - 1 + k] = 0.0  # the singular node: its two log terms cancel in the PV
+        dlog = np.diff(logs)  # ln|d_{i+1}| − ln|d_i|
+        # Linear interpolant of interval i evaluated at the target: W_i + ΔW_i · (k − x_i).
+        lin = two[..., :-1] + dW * (-d[:-1])
+        Hw[..., k] = np.sum(dW + lin * dlog, axis=-1)
+    Hw *= 1j / np.pi
+    if tail:
+        Gi = convert_form(fg, Gg, form, "inertance")
+        coef = _fit_tail(fg, Gi, tail_terms, tail_fraction)
+        bp, bm = _tail_integral_weights(fg, WORK_FORMS[work_form], tail_terms)
+        Hw = Hw + np.einsum("...p,pk->...k", coef, bp) + np.einsum(
+            "...p,pk->...k", np.conj(coef), bm
+        )
+    H = convert_form(fg, Hw, work_form, form)
+    return H[..., 1:] if missing_dc else H
+
+
+def hilbert_frf(
+    f: np.ndarray,
+    G: np.ndarray,
+    *,
+    form: str = "inertance",
+    method: str = "exact",
+    **options,
+) -> np.ndarray:
+    """Hilbert transform of an FRF on its own lines (the HTF).
+
+    Parameters
+    ----------
+    f : ndarray, shape (n_freq,)
+        Uniform lines [Hz] starting at f = 0 or at f = df.
+    G : ndarray, shape (..., n_freq), complex
+        FRF, batched over leading axes.
+    form : str
+        Form of ``G``: ``"inertance"`` (default), ``"mobility"`` or ``"receptance"``.
+    method : {"exact", "kao", "quadrature"}
+        See the module docstring.
+    **options
+        Method options: ``work_form``, and ``tail``, ``tail_terms``, ``tail_fraction``
+        (exact, quadrature) or ``null_buffer`` (kao).
+
+    Returns
+    -------
+    ndarray, shape (..., n_freq), complex
+        H in the same form; H = G for a causal linear system. Check with Re(H/G) ≈ +1.
+    """
+    impl = {"exact": hilbert_exact, "kao": hilbert_kao, "quadrature": hilbert_quadrature}
+    try:
+        fn = impl[method]
+    except KeyError:
+        raise SignalError(f"unknown Hilbert method {method!r}; expected one of {METHODS}") from None
+    try:
+        return fn(f, G, form=form, **options)
+    except TypeError as exc:
+        raise SignalError(f"bad option for method {method!r}: {exc}") from None

@@ -1,0 +1,220 @@
+"""Nonlinearity indicators from an FRF G and its Hilbert transform H.
+
+Definitions (DESIGN.md, thesis §3.3.2 and Tables 4.5–4.9), on the lines of a band with the
+f = 0 line excluded, and r(f) = |H/G| − 1:
+
+``rms_ratio``      sqrt(mean r²), the thesis's main indicator.
+``ratio_db``       max, min and span of 20·log10|H/G|.
+``peak_ratio``     max|H| / max|G| in the band (Fig. 3.14).
+``shape_moments``  skewness and kurtosis (Eqs. 3.72–3.77) of the resonant peak between the
+                   half-power points of |G|, weights w = max(|X| − max|X|/√2, 0), Σw = 1.
+``npr``            noncausal power ratio ∫|G − H|² / (4∫|G|²): the share of the impulse
+                   response's energy at t < 0, zero for a linear system.
+
+All functions take arrays of shape (..., n_freq) and reduce the last axis.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from jointscope.errors import SignalError
+from jointscope.signal.frf import convert_form
+
+Band = tuple[float, float]
+
+#: Indicator names computed per band by :func:`compute_indicators`, in table order.
+INDICATOR_NAMES: tuple[str, ...] = (
+    "rms_ratio",
+    "ratio_db_max",
+    "ratio_db_min",
+    "ratio_db_span",
+    "peak_ratio",
+    "npr",
+    "skewness_g",
+    "kurtosis_g",
+    "skewness_h",
+    "kurtosis_h",
+)
+
+
+def band_mask(f: np.ndarray, band: Band | None) -> np.ndarray:
+    """Lines with lo <= f <= hi and f > 0; ``None`` means every line above 0 Hz."""
+    f = np.asarray(f, dtype=float)
+    lo, hi = (-np.inf, np.inf) if band is None else band
+    if not lo <= hi:
+        raise SignalError(f"band lower edge {lo} is above its upper edge {hi}")
+    mask = (f >= lo) & (f <= hi) & (f > 0)
+    if not np.any(mask):
+        raise SignalError(f"band {lo}–{hi} Hz holds no frequency line above 0 Hz")
+    return mask
+
+
+def _ratio(G: np.ndarray, H: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.abs(np.asarray(H) / np.asarray(G))
+
+
+def rms_ratio(f: np.ndarray, G: np.ndarray, H: np.ndarray, band: Band | None = None) -> np.ndarray:
+    """sqrt(mean (|H/G| − 1)²) over the band; shape (...). Lines where G = 0 are skipped."""
+    m = band_mask(f, band)
+    r = _ratio(G[..., m], H[..., m]) - 1.0
+    r = np.where(np.isfinite(r), r, np.nan)
+    return np.sqrt(np.nanmean(r**2, axis=-1))
+
+
+@dataclass(frozen=True)
+class RatioDb:
+    """Extremes of 20·log10|H/G| over a band [dB], each of shape (...)."""
+
+    max: np.ndarray
+    min: np.ndarray
+    span: np.ndarray
+
+
+def ratio_db(f: np.ndarray, G: np.ndarray, H: np.ndarray, band: Band | None = None) -> RatioDb:
+    """Max, min and span (max − min) of 20·log10|H/G| over the band (Tables 4.5, 4.8)."""
+    m = band_mask(f, band)
+    with np.errstate(divide="ignore"):
+        db = 20.0 * np.log10(_ratio(G[..., m], H[..., m]))
+    db = np.where(np.isfinite(db), db, np.nan)
+    hi = np.nanmax(db, axis=-1)
+    lo = np.nanmin(db, axis=-1)
+    return RatioDb(max=hi, min=lo, span=hi - lo)
+
+
+def peak_ratio(f: np.ndarray, G: np.ndarray, H: np.ndarray, band: Band | None = None) -> np.ndarray:
+    """max|H| / max|G| over the band (Fig. 3.14); falls below 1 as friction grows."""
+    m = band_mask(f, band)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.max(np.abs(H[..., m]), axis=-1) / np.max(np.abs(G[..., m]), axis=-1)
+
+
+def half_power_band(f: np.ndarray, G: np.ndarray, band: Band | None = None) -> np.ndarray:
+    """Boolean mask (..., n_freq) of the contiguous run around the peak of |G| in the band
+    where |G| >= peak/√2 — the FRF's half-power band."""
+    inband = band_mask(f, band)
+    mag = np.where(inband, np.abs(G), -np.inf)
+    peak_idx = np.argmax(mag, axis=-1)
+    peak = np.take_along_axis(mag, peak_idx[..., None], axis=-1)
+    above = mag >= peak / np.sqrt(2.0)
+    idx = np.arange(f.size)
+    # The run is bounded by the nearest lines below the threshold on either side of the peak.
+    below_left = np.where(~above & (idx <= peak_idx[..., None]), idx, -1).max(axis=-1)
+    below_right = np.where(~above & (idx >= peak_idx[..., None]), idx, f.size).min(axis=-1)
+    return (idx > below_left[..., None]) & (idx < below_right[..., None])
+
+
+@dataclass(frozen=True)
+class ShapeMoments:
+    """Skewness α₃ and kurtosis α₄ of a resonant peak (Eqs. 3.76, 3.77), shape (...)."""
+
+    skewness: np.ndarray
+    kurtosis: np.ndarray
+
+
+def shape_moments(
+    f: np.ndarray, X: np.ndarray, G: np.ndarray | None = None, band: Band | None = None
+) -> ShapeMoments:
+    """Shape of the resonant peak of |X| between the half-power points of |G|.
+
+    The peak region is the half-power band of the FRF ``G`` (default ``X`` itself), so G and
+    its HTF are measured over the same lines. Within it the weights are
+    w = max(|X| − max|X|/√2, 0), normalised so that the area above the 3 dB line is one;
+    frequency is the variable. Regions with fewer than three positive weights give NaN.
+
+    Parameters
+    ----------
+    f : ndarray, shape (n_freq,)
+    X : ndarray, shape (..., n_freq)
+        FRF or HTF whose peak shape is wanted.
+    G : ndarray, shape (..., n_freq), optional
+        FRF that defines the region.
+    band : (float, float), optional
+        Where to look for the peak of |G|.
+    """
+    region = half_power_band(f, X if G is None else G, band)
+    mag = np.where(region, np.abs(X), 0.0)
+    top = mag.max(axis=-1, keepdims=True)
+    w = np.maximum(mag - top / np.sqrt(2.0), 0.0) * region
+    total = w.sum(axis=-1, keepdims=True)
+    enough = np.count_nonzero(w > 0, axis=-1) >= 3
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = w / total
+        mean = np.sum(w * f, axis=-1, keepdims=True)
+        dev = f - mean
+        var = np.sum(w * dev**2, axis=-1)
+        skew = np.sum(w * dev**3, axis=-1) / var**1.5
+        kurt = np.sum(w * dev**4, axis=-1) / var**2
+    return ShapeMoments(skewness=np.where(enough, skew, np.nan),
+                        kurtosis=np.where(enough, kurt, np.nan))
+
+
+def npr(
+    f: np.ndarray,
+    G: np.ndarray,
+    H: np.ndarray,
+    band: Band | None = None,
+    *,
+    form: str = "inertance",
+    work_form: str = "mobility",
+) -> np.ndarray:
+    """Noncausal power ratio ∫|G − H|² / (4∫|G|²) over the band, in the transform's work form.
+
+    By Parseval this is the energy of the impulse response at t < 0 over its total energy
+    (for the band-limited FRF); 0 for a causal linear system, at most 1. Taken in the form the
+    Hilbert transform works in (mobility by default), whose integrals converge.
+    """
+    m = band_mask(f, band)
+    Gw = convert_form(f, G, form, work_form)[..., m]
+    Hw = convert_form(f, H, form, work_form)[..., m]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.sum(np.abs(Gw - Hw) ** 2, axis=-1) / (4.0 * np.sum(np.abs(Gw) ** 2, axis=-1))
+
+
+def compute_indicators(
+    f: np.ndarray,
+    G: np.ndarray,
+    H: np.ndarray,
+    bands: Mapping[str, Band | None],
+    *,
+    form: str = "inertance",
+    work_form: str = "mobility",
+) -> dict[str, float] | dict[str, np.ndarray]:
+    """Every indicator on every band, keyed ``"<indicator>:<band name>"``.
+
+    Keys are the names of :data:`INDICATOR_NAMES` joined to the band names by a colon, e.g.
+    ``"rms_ratio:full"`` or ``"ratio_db_span:10-20"``; they are stable and used by the store
+    and the reports. For G of shape (n_freq,) the values are floats, for batched G arrays of
+    shape (...). Indicators undefined on a band (no resonant peak for the shape moments)
+    are NaN.
+    """
+    G = np.asarray(G)
+    H = np.asarray(H)
+    if G.shape != H.shape:
+        raise SignalError(f"G and H must have the same shape, got {G.shape} and {H.shape}")
+    out: dict[str, np.ndarray] = {}
+    for name, band in bands.items():
+        db = ratio_db(f, G, H, band)
+        sg = shape_moments(f, G, G, band)
+        sh = shape_moments(f, H, G, band)
+        values = {
+            "rms_ratio": rms_ratio(f, G, H, band),
+            "ratio_db_max": db.max,
+            "ratio_db_min": db.min,
+            "ratio_db_span": db.span,
+            "peak_ratio": peak_ratio(f, G, H, band),
+            "npr": npr(f, G, H, band, form=form, work_form=work_form),
+            "skewness_g": sg.skewness,
+            "kurtosis_g": sg.kurtosis,
+            "skewness_h": sh.skewness,
+            "kurtosis_h": sh.kurtosis,
+        }
+        for key in INDICATOR_NAMES:
+            out[f"{key}:{name}"] = values[key]
+    if G.ndim == 1:
+        return {k: float(v) for k, v in out.items()}
+    return out
