@@ -431,3 +431,63 @@ def hilbert_frf(
         return fn(f, G, form=form, **options)
     except TypeError as exc:
         raise SignalError(f"bad option for method {method!r}: {exc}") from None
+
+
+_LOW_ORDER = {"receptance": 0, "mobility": 1, "inertance": 2}
+
+
+def fill_low_frequency(
+    f: np.ndarray,
+    G: np.ndarray,
+    coherence: np.ndarray,
+    *,
+    min_coherence: float = 0.5,
+    form: str = "inertance",
+    n_fit: int = 3,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Replace the unexcited lowest lines of a measured FRF by its stiffness line.
+
+    A sweep that starts at 0 Hz barely excites the first few lines, and dividing an
+    inertance by j2πf to get mobility magnifies their errors until the Hilbert transform,
+    whose kernel reaches across the band, is spoiled everywhere. The leading lines (above
+    f = 0) whose coherence is below ``min_coherence`` are replaced by the low-frequency
+    asymptote of a grounded structure, G ≈ c·(j2πf)^k (k = 2 inertance, 1 mobility,
+    0 receptance), with c fitted by least squares on the next ``n_fit`` lines.
+
+    Parameters
+    ----------
+    f : ndarray, shape (n_freq,)
+    G : ndarray, shape (..., n_freq), complex
+    coherence : ndarray, shape (..., n_freq)
+    min_coherence : float
+        Threshold; 0 disables the fill.
+    form : str
+    n_fit : int
+
+    Returns
+    -------
+    G_filled : ndarray, shape (..., n_freq)
+    n_filled : ndarray of int, shape (...)
+        Lines replaced per FRF (not counting f = 0).
+    """
+    G = np.array(G, dtype=complex)
+    coherence = np.broadcast_to(coherence, G.shape)
+    if min_coherence <= 0:
+        return G, np.zeros(G.shape[:-1], int)
+    n = G.shape[-1]
+    start = 1 if f[0] == 0 else 0
+    good = coherence[..., start:] >= min_coherence
+    # First good line after the leading bad run (n if there is none).
+    first = np.where(good.any(axis=-1), np.argmax(good, axis=-1), n - start) + start
+    first = np.minimum(first, n - n_fit)
+    idx = first[..., None] + np.arange(n_fit)
+    basis = (2j * np.pi * f) ** _LOW_ORDER[form]
+    b = basis[idx]
+    g = np.take_along_axis(G, idx, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.sum(np.conj(b) * g, axis=-1) / np.sum(np.abs(b) ** 2, axis=-1)
+    c = np.where(np.isfinite(c), c, 0.0)
+    lines = np.arange(n)
+    fill = (lines >= start) & (lines < first[..., None])
+    G = np.where(fill, c[..., None] * basis, G)
+    return G, first - start

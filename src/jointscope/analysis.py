@@ -1,0 +1,244 @@
+"""The pipeline: Recording → FRF → HTF → indicators, per response channel.
+
+Glue only; the numbers come from :mod:`jointscope.signal`. :func:`analyze_arrays` is the
+batched core (a fleet's records in one call); :func:`analyze` wraps it for one Recording.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from jointscope.errors import RecordingError, SignalError
+from jointscope.plan import TestPlan
+from jointscope.recording import Recording
+from jointscope.signal import compute_indicators, estimate_frf, hilbert_frf, sweep_check
+from jointscope.signal.frf import FRF
+from jointscope.signal.hilbert import fill_low_frequency
+from jointscope.signal.indicators import band_mask
+
+log = logging.getLogger("jointscope")
+
+
+@dataclass(frozen=True, eq=False)
+class BatchResult:
+    """Batched analysis of records sharing one plan and FRF form.
+
+    Attributes
+    ----------
+    frf : FRF
+        ``values`` and ``coherence`` of shape (..., n_freq).
+    htf : ndarray, shape (..., n_freq), complex
+        Hilbert transform of the FRF, same form.
+    indicators : dict of str to ndarray, each of shape (...)
+    bands : dict of str to (float, float)
+        The bands with their resolved edges [Hz].
+    n_filled : ndarray of int, shape (...)
+        Low lines replaced by the stiffness line before the transform.
+    """
+
+    frf: FRF
+    htf: np.ndarray
+    indicators: dict[str, np.ndarray]
+    bands: dict[str, tuple[float, float]]
+    n_filled: np.ndarray
+
+
+def analyze_arrays(
+    x: np.ndarray,
+    y: np.ndarray,
+    sample_rate: float,
+    plan: TestPlan | None = None,
+    *,
+    form: str = "inertance",
+) -> BatchResult:
+    """FRF, HTF and indicators of responses ``y`` to excitation ``x``.
+
+    Parameters
+    ----------
+    x : ndarray, shape (..., n_samples)
+        Excitation; leading axes broadcast against ``y`` (numpy rules), e.g. (n_records, 1,
+        n_samples) with ``y`` of shape (n_records, n_channels, n_samples).
+    y : ndarray, shape (..., n_samples)
+        Responses.
+    sample_rate : float
+        [Hz].
+    plan : TestPlan
+        Block plan, Hilbert method and bands (default: the thesis's).
+    form : str
+        FRF form of every response (inertance for accelerometers).
+    """
+    plan = plan or TestPlan()
+    fr = plan.frf
+    frf = estimate_frf(x, y, sample_rate, nperseg=fr.nperseg, overlap=fr.overlap,
+                       n_blocks=fr.n_blocks, discard=fr.discard, window=fr.window,
+                       estimator=fr.estimator, form=form)
+    # The indicators compare H with the conditioned G: the filled lines carry no data.
+    G, n_filled = fill_low_frequency(frf.f, frf.values, frf.coherence, form=form,
+                                     min_coherence=plan.hilbert.low_fill_coherence)
+    htf = hilbert_frf(frf.f, G, form=form, method=plan.hilbert.method,
+                      work_form=plan.hilbert.work_form)
+    bands = plan.resolved_bands(sample_rate / 2)
+    for name, (lo, hi) in bands.items():
+        if not np.any((frf.f >= lo) & (frf.f <= hi) & (frf.f > 0)):
+            raise SignalError(
+                f"plan band {name!r} ({lo:g}–{hi:g} Hz) holds no frequency line at "
+                f"df = {frf.f[1]:.4g} Hz; set the plan's bands for this sample rate"
+            )
+    indicators = compute_indicators(frf.f, G, htf, bands, form=form,
+                                    work_form=plan.hilbert.work_form)
+    indicators = {k: np.asarray(v) for k, v in indicators.items()}
+    return BatchResult(frf=frf, htf=htf, indicators=indicators, bands=bands, n_filled=n_filled)
+
+
+@dataclass(frozen=True, eq=False)
+class ChannelResult:
+    """Analysis of one response channel."""
+
+    name: str
+    location: str
+    frf: FRF
+    htf: np.ndarray
+    indicators: dict[str, float]
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def mean_coherence(self) -> float:
+        assert self.frf.coherence is not None
+        return float(np.mean(self.frf.coherence[1:]))
+
+
+@dataclass(frozen=True, eq=False)
+class TestResult:
+    """Analysis of one test: every response channel, plus test-level warnings."""
+
+    __test__ = False  # not a pytest test class
+
+    excitation: str
+    sample_rate: float
+    plan: TestPlan
+    channels: dict[str, ChannelResult]
+    warnings: tuple[str, ...] = ()
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def f(self) -> np.ndarray:
+        return next(iter(self.channels.values())).frf.f
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: indicators and warnings per channel (NaN becomes None)."""
+
+        def clean(v: float) -> float | None:
+            return None if not np.isfinite(v) else float(v)
+
+        return {
+            "excitation": self.excitation,
+            "sample_rate": self.sample_rate,
+            "df": float(self.f[1] - self.f[0]),
+            "n_blocks": next(iter(self.channels.values())).frf.n_blocks,
+            "bands": {k: list(v) for k, v in self.plan.resolved_bands(self.sample_rate / 2)
+                      .items()},
+            "warnings": list(self.warnings),
+            "channels": {
+                name: {
+                    "location": ch.location,
+                    "mean_coherence": clean(ch.mean_coherence),
+                    "indicators": {k: clean(v) for k, v in ch.indicators.items()},
+                    "warnings": list(ch.warnings),
+                }
+                for name, ch in self.channels.items()
+            },
+            "metadata": self.metadata,
+        }
+
+
+def analyze(
+    recording: Recording,
+    plan: TestPlan | None = None,
+    *,
+    excitation: str | None = None,
+) -> TestResult:
+    """Analyse every response channel of a recording.
+
+    Parameters
+    ----------
+    recording : Recording
+    plan : TestPlan, optional
+        Default: the thesis's test procedure.
+    excitation : str, optional
+        Name of the excitation channel if the recording has several.
+
+    Raises
+    ------
+    RecordingError
+        No usable excitation, no response channel, or a record too short for the plan.
+    """
+    plan = plan or TestPlan()
+    warnings: list[str] = []
+    ex = recording.check_excitation(excitation)
+    responses = recording.by_role("response")
+    if not responses:
+        raise RecordingError("the recording has no response channel (role 'response')")
+    fs = recording.sample_rate
+    need = plan.samples_needed
+    if plan.frf.n_blocks is not None and recording.n_samples < need:
+        raise RecordingError(
+            f"recording has {recording.n_samples} samples but the plan needs {need} "
+            f"({plan.frf.n_blocks} blocks of {plan.frf.nperseg}, {plan.frf.noverlap} overlap, "
+            f"{plan.frf.discard} discarded); pass a plan with fewer or shorter blocks"
+        )
+    if not np.isclose(fs, plan.sample_rate):
+        warnings.append(
+            f"recording sample rate {fs:g} Hz differs from the plan's {plan.sample_rate:g} Hz"
+        )
+    x = recording.samples(ex.name)
+    try:
+        check = sweep_check(x, fs, plan.frf.nperseg, plan.frf.noverlap,
+                            band=(max(plan.excitation.f_low, fs / plan.frf.nperseg),
+                                  min(plan.excitation.f_high, fs / 2)),
+                            n_blocks=plan.frf.n_blocks, discard=plan.frf.discard,
+                            window=plan.frf.window)
+        warnings.extend(check.warnings)
+    except SignalError as exc:
+        warnings.append(f"excitation spectrum not checked: {exc}")
+    clipped = recording.clipping_warnings()
+    if ex.name in clipped:
+        warnings.append(clipped[ex.name])
+
+    channels: dict[str, ChannelResult] = {}
+    by_form: dict[str, list] = {}
+    for ch in responses:
+        by_form.setdefault(ch.frf_form, []).append(ch)
+    for form, group in by_form.items():
+        y = np.stack([recording.samples(c.name) for c in group])
+        try:
+            batch = analyze_arrays(x, y, fs, plan, form=form)
+        except SignalError as exc:
+            raise RecordingError(str(exc)) from None
+        full = band_mask(batch.frf.f, None)
+        for i, ch in enumerate(group):
+            frf = batch.frf[i]
+            ch_warn: list[str] = []
+            if ch.name in clipped:
+                ch_warn.append(clipped[ch.name])
+            coh = float(np.mean(frf.coherence[full]))
+            if coh < plan.frf.min_coherence:
+                ch_warn.append(
+                    f"mean coherence {coh:.2f} of channel {ch.name!r} is below "
+                    f"{plan.frf.min_coherence:g}: the FRF is noisy or the joint nonlinear"
+                )
+            if not np.any(np.abs(frf.values[full]) > 0):
+                ch_warn.append(f"channel {ch.name!r} has no response to the excitation")
+            channels[ch.name] = ChannelResult(
+                name=ch.name, location=ch.location, frf=frf, htf=batch.htf[i],
+                indicators={k: float(v[i]) for k, v in batch.indicators.items()},
+                warnings=tuple(ch_warn),
+            )
+    ordered = {c.name: channels[c.name] for c in responses}
+    for w in warnings:
+        log.warning(w)
+    return TestResult(excitation=ex.name, sample_rate=fs, plan=plan, channels=ordered,
+                      warnings=tuple(warnings), metadata=dict(recording.metadata))

@@ -1,0 +1,187 @@
+"""Command-line interface (Typer). Thin: every command calls the library.
+
+Errors a user can cause print one line on stderr and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import logging
+import sys
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from jointscope import __version__
+from jointscope.errors import ConfigError, JointscopeError
+
+app = typer.Typer(
+    name="jointscope",
+    help=(
+        "Predictive maintenance of robot joint drives: FRFs from a programmed sine sweep, "
+        "their Hilbert transform, and nonlinearity indicators that reveal friction and "
+        "backlash.\n\nExamples:\n\n"
+        "  jointscope demo\n\n"
+        "  jointscope analyze test.h5 --json\n\n"
+        "  jointscope analyze arm.dat --sample-rate 125 --set frf.nperseg=256"
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+out = Console()
+err = Console(stderr=True)
+
+
+def _fail(message: str) -> None:
+    err.print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
+    raise typer.Exit(2)
+
+
+def friendly_errors(fn):
+    """Turn jointscope errors (and unreadable files) into one line and exit code 2."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except JointscopeError as exc:
+            _fail(str(exc))
+        except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+            _fail(f"{exc.strerror}: {exc.filename}")
+
+    return wrapper
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def parse_overrides(items: list[str] | None) -> dict[str, Any]:
+    """``["frf.nperseg=256", "hilbert.method=kao"]`` → ``{"frf.nperseg": 256, ...}``."""
+    overrides: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+        overrides[key.strip()] = _parse_value(value.strip())
+    return overrides
+
+
+def _load_plan(plan_file: Path | None, overrides: list[str] | None):
+    from jointscope.plan import TestPlan
+
+    plan = TestPlan.from_toml(plan_file) if plan_file else TestPlan()
+    changes = parse_overrides(overrides)
+    return plan.with_overrides(changes) if changes else plan
+
+
+@app.callback()
+def _root(
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log progress.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Only errors.")] = False,
+) -> None:
+    level = logging.ERROR if quiet else logging.INFO if verbose else logging.WARNING
+    logging.basicConfig(level=level, format="%(levelname)s: %(message)s", stream=sys.stderr)
+
+
+@app.command()
+def version() -> None:
+    """Print the version."""
+    out.print(__version__)
+
+
+SUMMARY_KEYS = (
+    ("rms_ratio:full", "rms full"),
+    ("rms_ratio:0-30", "rms 0-30"),
+    ("ratio_db_max:10-20", "max dB"),
+    ("ratio_db_min:10-20", "min dB"),
+    ("ratio_db_span:10-20", "span dB"),
+    ("peak_ratio:full", "peak"),
+    ("npr:full", "NPR"),
+)
+
+
+def print_result_table(result, title: str) -> None:
+    """Indicator table laid out like the thesis's Tables 4.5-4.9."""
+    table = Table(title=title, title_justify="left")
+    table.add_column("channel")
+    table.add_column("coh", justify="right")
+    for key, label in SUMMARY_KEYS:
+        if key in next(iter(result.channels.values())).indicators:
+            table.add_column(label, justify="right")
+    for name, ch in result.channels.items():
+        cells = [name, f"{ch.mean_coherence:.2f}"]
+        cells += [f"{ch.indicators[k]:.3f}" if "dB" not in lbl else f"{ch.indicators[k]:.1f}"
+                  for k, lbl in SUMMARY_KEYS if k in ch.indicators]
+        table.add_row(*cells)
+    out.print(table)
+
+
+@app.command()
+@friendly_errors
+def analyze(
+    file: Annotated[Path, typer.Argument(help="Recording: .h5 (native) or a plain table.")],
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    plan_file: Annotated[
+        Path | None, typer.Option("--plan", help="Test plan TOML (default: thesis plan).")
+    ] = None,
+    overrides: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Override a plan key, e.g. --set frf.nperseg=256."),
+    ] = None,
+    sample_rate: Annotated[
+        float | None, typer.Option("--sample-rate", help="Sample rate [Hz] of a plain table.")
+    ] = None,
+    roles: Annotated[
+        str | None,
+        typer.Option("--roles", help="Column roles of a table, e.g. excitation,response."),
+    ] = None,
+    excitation: Annotated[
+        str | None, typer.Option("--excitation", help="Excitation channel if several.")
+    ] = None,
+) -> None:
+    """Analyse a recording: FRF, Hilbert transform and indicators per response channel.
+
+    Prints a table (coherence, rms_ratio over the full band and 0-30 Hz, the 20·log10|H/G|
+    extremes over 10-20 Hz, peak ratio and noncausal power ratio) and the warnings;
+    --json prints {"channels": {NAME: {"indicators": {...}, "warnings": [...]}}, ...}.
+    """
+    from jointscope import io
+    from jointscope.analysis import analyze as run
+
+    plan = _load_plan(plan_file, overrides)
+    fmt = io.detect(file)
+    options: dict[str, Any] = {}
+    if fmt == "table":
+        options["sample_rate"] = sample_rate
+        if roles:
+            options["roles"] = [r.strip() for r in roles.split(",")]
+    elif sample_rate is not None or roles:
+        raise ConfigError("--sample-rate and --roles apply to plain tables only")
+    recording = io.read(file, format=fmt, **options)
+    result = run(recording, plan, excitation=excitation)
+    if json_out:
+        out.print_json(json.dumps(result.to_dict()))
+        return
+    print_result_table(result, f"{file.name}: excitation {result.excitation}, "
+                               f"df = {result.f[1]:.4g} Hz")
+    for w in list(result.warnings) + [w for c in result.channels.values() for w in c.warnings]:
+        err.print(f"warning: {w}", markup=False, highlight=False)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,262 @@
+"""TestPlan: the parameters of the test procedure, with the thesis's defaults (§4.3–4.4).
+
+A plan is loaded from TOML (every key optional; unknown keys are errors that name the key)::
+
+    sample_rate = 125.0        # Hz
+    n_samples = 4250           # record length
+
+    [excitation]               # sine sweep, Eq. 4.1
+    f_low = 0.0
+    f_high = 60.0
+    duration = 30.0            # one cycle [s]
+    mode = "up-down"
+    amplitude = 0.5            # V; the thesis used 0.75 V for the elbow
+
+    [frf]
+    nperseg = 512
+    n_blocks = 10              # or "auto": as many as fit
+    overlap = 0.2
+    discard = 20
+    window = "hann"
+    estimator = "H1"
+    min_coherence = 0.8        # below this mean coherence a channel gets a warning
+
+    [hilbert]
+    method = "exact"           # "exact" | "kao" | "quadrature"
+    work_form = "mobility"
+    low_fill_coherence = 0.5   # leading lines below this coherence get the stiffness line
+
+    [bands]                    # name = [low, high] in Hz; "nyquist" for the top
+    full = [0.0, "nyquist"]
+    "0-30" = [0.0, 30.0]
+    "10-20" = [10.0, 20.0]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from jointscope.errors import ConfigError
+from jointscope.signal._spectra import overlap_samples, samples_needed
+from jointscope.signal.hilbert import METHODS, WORK_FORMS
+
+
+def _default_bands() -> dict[str, tuple[float, float | None]]:
+    return {"full": (0.0, None), "0-30": (0.0, 30.0), "10-20": (10.0, 20.0)}
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """The programmed sine sweep (Eq. 4.1)."""
+
+    f_low: float = 0.0
+    f_high: float = 60.0
+    duration: float = 30.0
+    mode: str = "up-down"
+    amplitude: float = 0.5
+
+
+@dataclass(frozen=True)
+class FrfSettings:
+    """Block averaging of the FRF estimate."""
+
+    nperseg: int = 512
+    n_blocks: int | None = 10
+    overlap: float = 0.2
+    discard: int = 20
+    window: str = "hann"
+    estimator: str = "H1"
+    min_coherence: float = 0.8
+
+    @property
+    def noverlap(self) -> int:
+        return overlap_samples(self.nperseg, self.overlap)
+
+
+@dataclass(frozen=True)
+class HilbertSettings:
+    """Hilbert transform: method, work form, and the fill of unexcited low lines."""
+
+    method: str = "exact"
+    work_form: str = "mobility"
+    low_fill_coherence: float = 0.5
+
+
+@dataclass(frozen=True)
+class TestPlan:
+    """Parameters of one test procedure. Defaults are the thesis's (DESIGN.md table)."""
+
+    __test__ = False  # not a pytest test class
+
+    sample_rate: float = 125.0
+    n_samples: int = 4250
+    excitation: SweepSettings = field(default_factory=SweepSettings)
+    frf: FrfSettings = field(default_factory=FrfSettings)
+    hilbert: HilbertSettings = field(default_factory=HilbertSettings)
+    bands: Mapping[str, tuple[float, float | None]] = field(default_factory=_default_bands)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "bands", {k: tuple(v) for k, v in self.bands.items()})
+        _validate(self)
+
+    # -- construction ------------------------------------------------------------------
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> TestPlan:
+        """Build from nested mappings as in the TOML layout; unknown keys raise ConfigError."""
+        data = dict(data)
+        kwargs: dict[str, Any] = {}
+        sections = {"excitation": SweepSettings, "frf": FrfSettings, "hilbert": HilbertSettings}
+        for key, value in data.items():
+            if key in sections:
+                if not isinstance(value, Mapping):
+                    raise ConfigError(f"plan key {key!r} must be a table")
+                kwargs[key] = _build(sections[key], value, key)
+            elif key == "bands":
+                kwargs[key] = _bands(value)
+            elif key in ("sample_rate", "n_samples"):
+                kwargs[key] = value
+            else:
+                raise ConfigError(f"unknown plan key {key!r}")
+        try:
+            return cls(**kwargs)
+        except TypeError as exc:
+            raise ConfigError(f"bad plan: {exc}") from None
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> TestPlan:
+        """Load a plan file; errors name the file and the key."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError(f"plan file not found: {path}") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+        try:
+            return cls.from_dict(data)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain dict (JSON/TOML-ready; an open band top is written "nyquist")."""
+        out = dataclasses.asdict(self)
+        out["bands"] = {k: [lo, "nyquist" if hi is None else hi] for k, (lo, hi) in
+                        self.bands.items()}
+        if out["frf"]["n_blocks"] is None:
+            out["frf"]["n_blocks"] = "auto"
+        return out
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> TestPlan:
+        """A copy with dotted keys replaced, e.g. ``{"frf.nperseg": 256}``."""
+        data = self.to_dict()
+        for dotted, value in overrides.items():
+            *parents, leaf = dotted.split(".")
+            node = data
+            for p in parents:
+                if not isinstance(node.get(p), dict):
+                    raise ConfigError(f"unknown plan key {dotted!r}")
+                node = node[p]
+            if leaf not in node and parents != ["bands"]:
+                raise ConfigError(f"unknown plan key {dotted!r}")
+            node[leaf] = value
+        return TestPlan.from_dict(data)
+
+    # -- derived -----------------------------------------------------------------------
+
+    @property
+    def samples_needed(self) -> int:
+        """Samples the FRF block plan needs (discard included)."""
+        blocks = self.frf.n_blocks or 1
+        return samples_needed(self.frf.nperseg, self.frf.noverlap, blocks, self.frf.discard)
+
+    def resolved_bands(self, nyquist: float) -> dict[str, tuple[float, float]]:
+        """Bands with an open top replaced by the Nyquist frequency."""
+        return {k: (lo, nyquist if hi is None else hi) for k, (lo, hi) in self.bands.items()}
+
+
+def _build(cls: type, values: Mapping[str, Any], section: str):
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in values:
+        if key not in names:
+            raise ConfigError(f"unknown plan key '{section}.{key}'")
+    values = dict(values)
+    if values.get("n_blocks") == "auto":
+        values["n_blocks"] = None
+    return cls(**values)
+
+
+def _bands(value: Any) -> dict[str, tuple[float, float | None]]:
+    if not isinstance(value, Mapping) or not value:
+        raise ConfigError("plan key 'bands' must be a table of name = [low, high]")
+    out: dict[str, tuple[float, float | None]] = {}
+    for name, edges in value.items():
+        if not (isinstance(edges, list | tuple) and len(edges) == 2):
+            raise ConfigError(f"plan key 'bands.{name}' must be [low, high]")
+        lo, hi = edges
+        out[name] = (lo, None if hi == "nyquist" else hi)
+    return out
+
+
+def _number(value: Any, key: str, *, integer: bool = False) -> float:
+    ok = isinstance(value, int) if integer else isinstance(value, int | float)
+    if isinstance(value, bool) or not ok or not math.isfinite(value):
+        kind = "an integer" if integer else "a number"
+        raise ConfigError(f"plan key {key!r} must be {kind}, got {value!r}")
+    return value
+
+
+def _validate(plan: TestPlan) -> None:
+    fs = _number(plan.sample_rate, "sample_rate")
+    if fs <= 0:
+        raise ConfigError(f"plan key 'sample_rate' must be positive, got {fs}")
+    n = _number(plan.n_samples, "n_samples", integer=True)
+    ex, fr, ht = plan.excitation, plan.frf, plan.hilbert
+    for key in ("f_low", "f_high", "duration", "amplitude"):
+        _number(getattr(ex, key), f"excitation.{key}")
+    if not 0 <= ex.f_low < ex.f_high:
+        raise ConfigError("plan keys 'excitation.f_low' < 'excitation.f_high' must hold, "
+                          f"got {ex.f_low} and {ex.f_high}")
+    if ex.f_high > fs / 2:
+        raise ConfigError(f"plan key 'excitation.f_high' ({ex.f_high} Hz) is above the "
+                          f"Nyquist frequency {fs / 2} Hz")
+    if ex.duration <= 0:
+        raise ConfigError("plan key 'excitation.duration' must be positive")
+    if ex.mode not in ("up", "up-down"):
+        raise ConfigError(f"plan key 'excitation.mode' must be 'up' or 'up-down', got {ex.mode!r}")
+    nperseg = _number(fr.nperseg, "frf.nperseg", integer=True)
+    if nperseg < 8:
+        raise ConfigError(f"plan key 'frf.nperseg' must be at least 8, got {nperseg}")
+    if fr.n_blocks is not None and _number(fr.n_blocks, "frf.n_blocks", integer=True) < 1:
+        raise ConfigError("plan key 'frf.n_blocks' must be at least 1 or \"auto\"")
+    if not 0 <= _number(fr.overlap, "frf.overlap") < 1:
+        raise ConfigError(f"plan key 'frf.overlap' must be in [0, 1), got {fr.overlap}")
+    if _number(fr.discard, "frf.discard", integer=True) < 0:
+        raise ConfigError("plan key 'frf.discard' must be >= 0")
+    if fr.estimator not in ("H1", "H2"):
+        raise ConfigError(f"plan key 'frf.estimator' must be 'H1' or 'H2', got {fr.estimator!r}")
+    if not 0 <= _number(fr.min_coherence, "frf.min_coherence") <= 1:
+        raise ConfigError("plan key 'frf.min_coherence' must be in [0, 1]")
+    if ht.method not in METHODS:
+        raise ConfigError(f"plan key 'hilbert.method' must be one of {METHODS}, got {ht.method!r}")
+    if not 0 <= _number(ht.low_fill_coherence, "hilbert.low_fill_coherence") <= 1:
+        raise ConfigError("plan key 'hilbert.low_fill_coherence' must be in [0, 1]")
+    if ht.work_form not in WORK_FORMS:
+        raise ConfigError(f"plan key 'hilbert.work_form' must be one of {tuple(WORK_FORMS)}")
+    for name, (lo, hi) in plan.bands.items():
+        _number(lo, f"bands.{name}")
+        if hi is not None and (_number(hi, f"bands.{name}") <= lo):
+            raise ConfigError(f"plan key 'bands.{name}': high edge must exceed low edge")
+        if lo < 0:
+            raise ConfigError(f"plan key 'bands.{name}': low edge must be >= 0")
+    if fr.n_blocks is not None and plan.samples_needed > n:
+        raise ConfigError(
+            f"plan needs {plan.samples_needed} samples for {fr.n_blocks} blocks of {nperseg} "
+            f"but 'n_samples' is {n}"
+        )

@@ -1,0 +1,105 @@
+"""The pipeline end to end on synthetic and on real measured data."""
+
+import numpy as np
+import pytest
+from scipy import signal as sp_signal
+
+from jointscope import io
+from jointscope.analysis import analyze, analyze_arrays
+from jointscope.errors import RecordingError
+from jointscope.plan import TestPlan
+from jointscope.recording import Channel, Recording
+from tests.helpers import linear_recording, resonator
+
+
+def test_linear_recording_default_plan():
+    rec = linear_recording()
+    result = analyze(rec)
+    assert list(result.channels) == ["A", "B", "C"]
+    assert result.f[1] == pytest.approx(125 / 512)
+    for name, (fn, z) in zip("ABC", ((8.0, 0.1), (20.0, 0.08), (35.0, 0.06)), strict=True):
+        ch = result.channels[name]
+        assert ch.frf.form == "inertance" and ch.frf.n_blocks == 10
+        b, a = resonator(125.0, fn, z)
+        _, truth = sp_signal.freqz(b, a, worN=ch.frf.f, fs=125.0)
+        good = ch.frf.coherence > 0.99
+        db = 20 * np.log10(np.abs(ch.frf.values[good] / truth[good]))
+        assert np.max(np.abs(db)) < 1.0
+        assert set(ch.indicators) >= {"rms_ratio:full", "rms_ratio:0-30", "ratio_db_span:10-20"}
+    summary = result.to_dict()
+    assert set(summary["channels"]["A"]) == {"location", "mean_coherence", "indicators",
+                                             "warnings"}
+
+
+def test_low_line_fill_brings_linear_system_to_the_measurement_floor():
+    rec = linear_recording(noise=0.0)
+    filled = analyze(rec).channels["A"].indicators["rms_ratio:0-30"]
+    raw = analyze(rec, TestPlan().with_overrides({"hilbert.low_fill_coherence": 0.0}))
+    # The sweep barely excites the first lines; left in, they spoil the whole transform.
+    assert filled < 0.1  # the floor of a sweep-measured FRF (DESIGN.md: about 0.05)
+    assert raw.channels["A"].indicators["rms_ratio:0-30"] > 10 * filled
+
+
+def test_batched_core_equals_per_record():
+    recs = [linear_recording(seed=s) for s in range(3)]
+    x = np.stack([r.samples("u") for r in recs])[:, None, :]
+    y = np.stack([r.data[1:] for r in recs])
+    batch = analyze_arrays(x, y, 125.0, TestPlan())
+    assert batch.frf.values.shape == (3, 3, 257)
+    single = analyze(recs[1]).channels["B"]
+    np.testing.assert_allclose(batch.frf.values[1, 1], single.frf.values, rtol=1e-12)
+    assert batch.indicators["rms_ratio:full"][1, 1] == pytest.approx(
+        single.indicators["rms_ratio:full"], rel=1e-10)
+
+
+def test_too_short_and_no_response():
+    rec = linear_recording(n=3000)
+    with pytest.raises(RecordingError, match="plan needs 4222"):
+        analyze(rec)
+    only_x = Recording((Channel("u", "excitation"),), rec.data[:1], 125.0)
+    with pytest.raises(RecordingError, match="no response"):
+        analyze(only_x, TestPlan().with_overrides({"n_samples": 3000, "frf.n_blocks": 5}))
+
+
+def test_clipping_and_low_coherence_become_warnings():
+    rec = linear_recording()
+    data = rec.data.copy()
+    data[1] = np.clip(data[1], -0.5 * np.max(data[1]), 0.5 * np.max(data[1]))
+    rng = np.random.default_rng(1)
+    data[3] = data[3] + 5 * np.std(data[3]) * rng.standard_normal(data.shape[1])
+    chans = list(rec.channels)
+    chans[1] = Channel("A", "response", "acceleration", "V",
+                       full_scale=0.5 * float(np.max(rec.data[1])))
+    result = analyze(Recording(tuple(chans), data, 125.0))
+    assert any("clipped" in w for w in result.channels["A"].warnings)
+    assert any("coherence" in w for w in result.channels["C"].warnings)
+    assert not result.channels["B"].warnings
+
+
+def daisy_plan():
+    # 1024 samples, no time unit: fs = 1 (frequencies in cycles/sample), 384-sample Hann
+    # blocks with half overlap (4 blocks), bands inside the excited band 0-0.21.
+    return TestPlan().with_overrides({
+        "sample_rate": 1.0, "n_samples": 1024, "excitation.f_high": 0.21,
+        "frf.nperseg": 384, "frf.overlap": 0.5, "frf.n_blocks": "auto", "frf.discard": 0,
+        "bands": {"excited": [0.0, 0.2], "mode1": [0.04, 0.08], "mode2": [0.1, 0.15]},
+    })
+
+
+def test_real_robot_arm_data(shared_data):
+    """DaISy robot arm: periodic sweep, torque in, acceleration out (see its .md)."""
+    rec = io.read(shared_data / "daisy_robot_arm.dat", format="table", sample_rate=1.0)
+    assert rec.n_samples == 1024 and rec.names == ["ch0", "ch1"]
+    result = analyze(rec, daisy_plan())
+    ch = result.channels["ch1"]
+    f, G, coh = ch.frf.f, np.abs(ch.frf.values), ch.frf.coherence
+    excited = (f > 0) & (f < 0.2)
+    assert coh[excited].mean() > 0.85
+    # The two lightly damped modes found in the 1024-point DFT (0.058, 0.126 cycles/sample).
+    for lo, hi in ((0.04, 0.08), (0.1, 0.15)):
+        band = (f >= lo) & (f <= hi)
+        peak = np.argmax(np.where(band, G, 0))
+        assert G[peak] > 3 * np.median(G[excited])
+    assert np.all(np.isfinite(ch.htf))
+    assert all(np.isfinite(v) for k, v in ch.indicators.items() if not k.startswith(("skew",
+                                                                                        "kurt")))
