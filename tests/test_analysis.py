@@ -24,7 +24,9 @@ def test_linear_recording_default_plan():
         _, truth = sp_signal.freqz(b, a, worN=ch.frf.f, fs=125.0)
         good = ch.frf.coherence > 0.99
         db = 20 * np.log10(np.abs(ch.frf.values[good] / truth[good]))
-        assert np.max(np.abs(db)) < 1.0
+        # Sweep bias at block edges (see tests/signal/test_frf.py): typically < 0.1 dB.
+        assert np.median(np.abs(db)) < 0.1
+        assert np.max(np.abs(db)) < 1.5
         assert set(ch.indicators) >= {"rms_ratio:full", "rms_ratio:0-30", "ratio_db_span:10-20"}
     summary = result.to_dict()
     assert set(summary["channels"]["A"]) == {"location", "mean_coherence", "indicators",

@@ -51,7 +51,7 @@ def test_bad_plans_name_the_key(tmp_path, text, match):
 def test_overrides():
     p = TestPlan().with_overrides({"frf.nperseg": 256, "hilbert.method": "kao"})
     assert p.frf.nperseg == 256 and p.hilbert.method == "kao"
-    with pytest.raises(ConfigError, match="unknown plan key 'frf.size'"):
+    with pytest.raises(ConfigError, match=r"unknown plan key 'frf\.size'"):
         TestPlan().with_overrides({"frf.size": 1})
     with pytest.raises(ConfigError, match="not found"):
         TestPlan.from_toml("/nonexistent/plan.toml")

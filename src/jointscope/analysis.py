@@ -239,6 +239,6 @@ def analyze(
             )
     ordered = {c.name: channels[c.name] for c in responses}
     for w in warnings:
-        log.warning(w)
+        log.info(w)
     return TestResult(excitation=ex.name, sample_rate=fs, plan=plan, channels=ordered,
                       warnings=tuple(warnings), metadata=dict(recording.metadata))

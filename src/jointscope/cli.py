@@ -178,6 +178,30 @@ def analyze(
         err.print(f"warning: {w}", markup=False, highlight=False)
 
 
+@app.command()
+@friendly_errors
+def demo(
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recording.")] = Path(
+        "jointscope-demo"),
+) -> None:
+    """Simulate a test on the built-in linear rig, save it and analyse it.
+
+    Interim demo: the full maintenance workflow (baseline, weekly tests of a wearing
+    elbow, condition levels) arrives with the digital twin and the monitor.
+    """
+    from jointscope import io
+    from jointscope.analysis import analyze as run
+    from jointscope.sim import linear_rig_recording
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    recording = linear_rig_recording(noise=0.0)
+    path = out_dir / "linear-rig.h5"
+    io.write(recording, path)
+    result = run(recording)
+    print_result_table(result, f"linear rig, thesis plan ({path})")
+    out.print(f"recording written to {path}; analyse it again with: jointscope analyze {path}")
+
+
 def main() -> None:
     """Console-script entry point."""
     app()

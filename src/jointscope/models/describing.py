@@ -132,4 +132,4 @@ def backlash_df(amplitude: np.ndarray, half_gap: float, slope: float = 1.0) -> n
         a1 = 4 * slope * d / np.pi * (d / A - 1)
         b1 = slope * A / np.pi * (np.pi / 2 - np.arcsin(u) - u * np.sqrt(1 - u**2))
         N = (b1 + 1j * a1) / A
-    return np.where(A > d, N, 0.0 + 0.0j)
+    return np.where(d < A, N, 0.0 + 0.0j)

@@ -53,7 +53,7 @@ def overlap_samples(nperseg: int, overlap: float) -> int:
 
 
 def samples_needed(nperseg: int, noverlap: int, n_blocks: int, discard: int = 0) -> int:
-    """Record length a block plan needs: ``discard + nperseg + (n_blocks - 1)(nperseg - noverlap)``."""
+    """Record length a block plan needs: discard + nperseg + (n_blocks − 1)(nperseg − noverlap)."""
     return int(discard + nperseg + (n_blocks - 1) * (nperseg - noverlap))
 
 

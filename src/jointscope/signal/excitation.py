@@ -23,7 +23,7 @@ def _check_rate(fs: float) -> None:
 
 
 def _n_samples(fs: float, seconds: float) -> int:
-    n = int(round(seconds * fs))
+    n = round(seconds * fs)
     if n < 1:
         raise SignalError(f"{seconds} s at {fs} Hz is less than one sample")
     return n

@@ -185,10 +185,7 @@ def estimate_frf(
                           discard)
     spec = cross_spectra(x, y, fs, layout, window=window, detrend=detrend)
     with np.errstate(divide="ignore", invalid="ignore"):
-        if estimator == "H1":
-            values = spec.pxy / spec.pxx
-        else:
-            values = spec.pyy / np.conj(spec.pxy)
+        values = spec.pxy / spec.pxx if estimator == "H1" else spec.pyy / np.conj(spec.pxy)
         coherence = np.abs(spec.pxy) ** 2 / (spec.pxx * spec.pyy)
     # Lines the excitation never reached (or a dead channel) have no FRF: 0 and γ² = 0.
     bad = ~np.isfinite(values)

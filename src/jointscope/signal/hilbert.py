@@ -72,7 +72,7 @@ def _full_grid(f: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray, fl
         raise SignalError("FRF contains NaN or Inf values")
     df, missing_dc = _grid(f)
     if missing_dc:
-        G = np.concatenate([np.zeros(G.shape[:-1] + (1,), complex), G], axis=-1)
+        G = np.concatenate([np.zeros((*G.shape[:-1], 1), complex), G], axis=-1)
     n = G.shape[-1]
     return df * np.arange(n), G, df, missing_dc
 
@@ -98,7 +98,7 @@ def _to_work(f: np.ndarray, G: np.ndarray, form: str, work_form: str) -> np.ndar
 def _fit_tail(f: np.ndarray, G: np.ndarray, terms: int, fraction: float) -> np.ndarray:
     """Least-squares coefficients a_p of G ≈ Σ a_p s^{-p} over the top lines; (..., terms)."""
     n = f.size
-    n_fit = max(int(round(fraction * n)), 2 * terms, 3)
+    n_fit = max(round(fraction * n), 2 * terms, 3)
     n_fit = min(n_fit, n - 1)
     s = 2j * np.pi * f[n - n_fit :]
     A = np.stack([s ** (-p) for p in range(terms)], axis=-1)  # (n_fit, terms)
@@ -293,13 +293,13 @@ def hilbert_kao(
     fg, Gg, df, missing_dc = _full_grid(f, G)
     W = _to_work(fg, Gg, form, work_form)
     n = W.shape[-1]
-    n_null = int(round(null_buffer * n))
+    n_null = round(null_buffer * n)
     lines = n + n_null  # TN in the thesis: lines 0..TN−1, Nyquist at TN
     period = 2 * lines
-    nyquist = np.zeros(W.shape[:-1] + (1,), complex)
+    nyquist = np.zeros((*W.shape[:-1], 1), complex)
     if n_null == 0:
         nyquist[..., 0] = W[..., -1].real / 2
-    zeros = np.zeros(W.shape[:-1] + (n_null,), complex)
+    zeros = np.zeros((*W.shape[:-1], n_null), complex)
     spectrum = np.concatenate([W, zeros, nyquist, zeros, np.conj(W[..., :0:-1])], axis=-1)
     k = np.arange(1, lines)
     sgn = -1j / (np.pi * k * df)
@@ -365,7 +365,7 @@ def hilbert_quadrature(
     logarithmic singularities cancel in the principal value. O(n²) per spectrum.
     Parameters are as in :func:`hilbert_exact`; the tail is integrated in closed form.
     """
-    fg, Gg, df, missing_dc = _full_grid(f, G)
+    fg, Gg, _df, missing_dc = _full_grid(f, G)
     W = _to_work(fg, Gg, form, work_form)
     n = W.shape[-1]
     two = _two_sided(W)  # nodes −(n−1)..(n−1), in units of df

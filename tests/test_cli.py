@@ -1,0 +1,76 @@
+"""CLI: analyze on real and native files; bad input gives one line on stderr and exit 2."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from jointscope import io
+from tests.helpers import linear_recording
+
+
+def run(*args):
+    env = {**os.environ, "COLUMNS": "200"}
+    return subprocess.run([sys.executable, "-m", "jointscope.cli", *args],
+                          capture_output=True, text=True, env=env)
+
+
+@pytest.fixture(scope="module")
+def native_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cli") / "test.h5"
+    io.write(linear_recording(), path)
+    return path
+
+
+def test_analyze_json(native_file):
+    res = run("analyze", str(native_file), "--json")
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert set(data["channels"]) == {"A", "B", "C"}
+    assert "rms_ratio:full" in data["channels"]["A"]["indicators"]
+    assert isinstance(data["channels"]["A"]["warnings"], list)
+
+
+def test_analyze_table_output(native_file):
+    res = run("analyze", str(native_file))
+    assert res.returncode == 0, res.stderr
+    assert "rms full" in res.stdout and "A" in res.stdout
+
+
+def test_analyze_real_table(shared_data):
+    res = run("analyze", str(shared_data / "daisy_robot_arm.dat"), "--sample-rate", "1",
+              "--set", "sample_rate=1.0", "--set", "n_samples=1024",
+              "--set", "excitation.f_high=0.21", "--set", "frf.nperseg=384",
+              "--set", "frf.overlap=0.5", "--set", 'frf.n_blocks="auto"',
+              "--set", "frf.discard=0", "--set", "bands={full=[0.0, 0.2]}", "--json")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["channels"]["ch1"]["mean_coherence"] > 0.5
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["analyze", "/nonexistent.h5"], "file not found"),
+        (["analyze", "{table}"], "no sample rate"),
+        (["analyze", "{native}", "--set", "frf.nblocks=3"], "unknown plan key"),
+        (["analyze", "{native}", "--set", "frf.n_blocks=40"], "needs"),
+        (["analyze", "{garbage}"], "cannot tell the format"),
+        (["analyze", "{fake_h5}"], "not a readable HDF5"),
+    ],
+)
+def test_bad_input_one_line_exit_2(tmp_path, native_file, args, match):
+    table = tmp_path / "t.csv"
+    table.write_text("1,2\n3,4\n")
+    garbage = tmp_path / "g.bin"
+    garbage.write_bytes(bytes(range(256)))
+    fake = tmp_path / "fake.h5"
+    fake.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\x00" * 40)
+    args = [a.format(table=table, native=native_file, garbage=garbage, fake_h5=fake)
+            for a in args]
+    res = run(*args)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), res.stderr
+    assert match in lines[0]
