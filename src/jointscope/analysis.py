@@ -88,8 +88,14 @@ def analyze_arrays(
                 f"plan band {name!r} ({lo:g}–{hi:g} Hz) holds no frequency line at "
                 f"df = {frf.f[1]:.4g} Hz; set the plan's bands for this sample rate"
             )
+    # Filled lines hold no measurement, and the Nyquist line of an even block is real by
+    # construction (no phase): neither enters the indicators.
+    lines = np.arange(frf.f.size)
+    valid = lines > n_filled[..., None]
+    if plan.frf.nperseg % 2 == 0:
+        valid = valid & (lines < frf.f.size - 1)
     indicators = compute_indicators(frf.f, G, htf, bands, form=form,
-                                    work_form=plan.hilbert.work_form)
+                                    work_form=plan.hilbert.work_form, valid=valid)
     indicators = {k: np.asarray(v) for k, v in indicators.items()}
     return BatchResult(frf=frf, htf=htf, indicators=indicators, bands=bands, n_filled=n_filled)
 

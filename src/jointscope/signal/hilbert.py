@@ -220,7 +220,7 @@ def hilbert_exact(
     work_form: str = "mobility",
     tail: bool = True,
     tail_terms: int = 3,
-    tail_fraction: float = 0.05,
+    tail_fraction: float = 0.2,
 ) -> np.ndarray:
     """HT by the odd-line rule with linear convolution and an analytic tail.
 
@@ -356,7 +356,7 @@ def hilbert_quadrature(
     work_form: str = "mobility",
     tail: bool = True,
     tail_terms: int = 3,
-    tail_fraction: float = 0.05,
+    tail_fraction: float = 0.2,
 ) -> np.ndarray:
     """HT by direct principal-value integration of the piecewise-linear interpolant.
 
@@ -444,6 +444,7 @@ def fill_low_frequency(
     min_coherence: float = 0.5,
     form: str = "inertance",
     n_fit: int = 3,
+    max_fraction: float = 0.1,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Replace the unexcited lowest lines of a measured FRF by its stiffness line.
 
@@ -463,6 +464,9 @@ def fill_low_frequency(
         Threshold; 0 disables the fill.
     form : str
     n_fit : int
+    max_fraction : float
+        At most this fraction of the lines is filled; a channel that is poor beyond it is
+        poor throughout, which its coherence warning reports.
 
     Returns
     -------
@@ -479,7 +483,7 @@ def fill_low_frequency(
     good = coherence[..., start:] >= min_coherence
     # First good line after the leading bad run (n if there is none).
     first = np.where(good.any(axis=-1), np.argmax(good, axis=-1), n - start) + start
-    first = np.minimum(first, n - n_fit)
+    first = np.minimum(first, max(start, int(max_fraction * n)))
     idx = first[..., None] + np.arange(n_fit)
     basis = (2j * np.pi * f) ** _LOW_ORDER[form]
     b = basis[idx]

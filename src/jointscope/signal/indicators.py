@@ -16,6 +16,7 @@ All functions take arrays of shape (..., n_freq) and reduce the last axis.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -51,6 +52,16 @@ def band_mask(f: np.ndarray, band: Band | None) -> np.ndarray:
     if not np.any(mask):
         raise SignalError(f"band {lo}–{hi} Hz holds no frequency line above 0 Hz")
     return mask
+
+
+def apply_valid(G: np.ndarray, H: np.ndarray, valid: np.ndarray | None):
+    """G and H with the lines outside ``valid`` set to NaN (the indicators skip NaN)."""
+    G = np.asarray(G, dtype=complex)
+    H = np.asarray(H, dtype=complex)
+    if valid is None:
+        return G, H
+    valid = np.broadcast_to(valid, G.shape)
+    return np.where(valid, G, np.nan), np.where(valid, H, np.nan)
 
 
 def _ratio(G: np.ndarray, H: np.ndarray) -> np.ndarray:
@@ -90,14 +101,14 @@ def peak_ratio(f: np.ndarray, G: np.ndarray, H: np.ndarray, band: Band | None = 
     """max|H| / max|G| over the band (Fig. 3.14); falls below 1 as friction grows."""
     m = band_mask(f, band)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.max(np.abs(H[..., m]), axis=-1) / np.max(np.abs(G[..., m]), axis=-1)
+        return np.nanmax(np.abs(H[..., m]), axis=-1) / np.nanmax(np.abs(G[..., m]), axis=-1)
 
 
 def half_power_band(f: np.ndarray, G: np.ndarray, band: Band | None = None) -> np.ndarray:
     """Boolean mask (..., n_freq) of the contiguous run around the peak of |G| in the band
     where |G| >= peak/√2 — the FRF's half-power band."""
     inband = band_mask(f, band)
-    mag = np.where(inband, np.abs(G), -np.inf)
+    mag = np.where(inband & np.isfinite(G), np.abs(G), -np.inf)
     peak_idx = np.argmax(mag, axis=-1)
     peak = np.take_along_axis(mag, peak_idx[..., None], axis=-1)
     above = mag >= peak / np.sqrt(2.0)
@@ -137,7 +148,7 @@ def shape_moments(
         Where to look for the peak of |G|.
     """
     region = half_power_band(f, X if G is None else G, band)
-    mag = np.where(region, np.abs(X), 0.0)
+    mag = np.where(region & np.isfinite(X), np.abs(X), 0.0)
     top = mag.max(axis=-1, keepdims=True)
     w = np.maximum(mag - top / np.sqrt(2.0), 0.0) * region
     total = w.sum(axis=-1, keepdims=True)
@@ -172,7 +183,8 @@ def npr(
     Gw = convert_form(f, G, form, work_form)[..., m]
     Hw = convert_form(f, H, form, work_form)[..., m]
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.sum(np.abs(Gw - Hw) ** 2, axis=-1) / (4.0 * np.sum(np.abs(Gw) ** 2, axis=-1))
+        return np.nansum(np.abs(Gw - Hw) ** 2, axis=-1) / (
+            4.0 * np.nansum(np.abs(Gw) ** 2, axis=-1))
 
 
 def compute_indicators(
@@ -183,6 +195,7 @@ def compute_indicators(
     *,
     form: str = "inertance",
     work_form: str = "mobility",
+    valid: np.ndarray | None = None,
 ) -> dict[str, float] | dict[str, np.ndarray]:
     """Every indicator on every band, keyed ``"<indicator>:<band name>"``.
 
@@ -190,31 +203,41 @@ def compute_indicators(
     ``"rms_ratio:full"`` or ``"ratio_db_span:10-20"``; they are stable and used by the store
     and the reports. For G of shape (n_freq,) the values are floats, for batched G arrays of
     shape (...). Indicators undefined on a band (no resonant peak for the shape moments)
-    are NaN.
+    are NaN. ``valid`` (bool, broadcast to G's shape) marks the lines to use; lines outside it
+    (unexcited lines filled before the transform, the Nyquist line) are skipped.
     """
     G = np.asarray(G)
     H = np.asarray(H)
     if G.shape != H.shape:
         raise SignalError(f"G and H must have the same shape, got {G.shape} and {H.shape}")
+    G, H = apply_valid(G, H, valid)
     out: dict[str, np.ndarray] = {}
-    for name, band in bands.items():
-        db = ratio_db(f, G, H, band)
-        sg = shape_moments(f, G, G, band)
-        sh = shape_moments(f, H, G, band)
-        values = {
-            "rms_ratio": rms_ratio(f, G, H, band),
-            "ratio_db_max": db.max,
-            "ratio_db_min": db.min,
-            "ratio_db_span": db.span,
-            "peak_ratio": peak_ratio(f, G, H, band),
-            "npr": npr(f, G, H, band, form=form, work_form=work_form),
-            "skewness_g": sg.skewness,
-            "kurtosis_g": sg.kurtosis,
-            "skewness_h": sh.skewness,
-            "kurtosis_h": sh.kurtosis,
-        }
-        for key in INDICATOR_NAMES:
-            out[f"{key}:{name}"] = values[key]
+    with warnings.catch_warnings():
+        # A band with no valid line yields NaN indicators, which is the honest answer.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for name, band in bands.items():
+            _band_indicators(f, G, H, name, band, form, work_form, out)
     if G.ndim == 1:
         return {k: float(v) for k, v in out.items()}
     return out
+
+
+def _band_indicators(f, G, H, name, band, form, work_form, out) -> None:
+    """Add every indicator of one band to ``out``."""
+    db = ratio_db(f, G, H, band)
+    sg = shape_moments(f, G, G, band)
+    sh = shape_moments(f, H, G, band)
+    values = {
+        "rms_ratio": rms_ratio(f, G, H, band),
+        "ratio_db_max": db.max,
+        "ratio_db_min": db.min,
+        "ratio_db_span": db.span,
+        "peak_ratio": peak_ratio(f, G, H, band),
+        "npr": npr(f, G, H, band, form=form, work_form=work_form),
+        "skewness_g": sg.skewness,
+        "kurtosis_g": sg.kurtosis,
+        "skewness_h": sh.skewness,
+        "kurtosis_h": sh.kurtosis,
+    }
+    for key in INDICATOR_NAMES:
+        out[f"{key}:{name}"] = values[key]
