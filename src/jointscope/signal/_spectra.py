@@ -112,22 +112,26 @@ def block_layout(
 
 
 def _frames(x: np.ndarray, layout: BlockLayout) -> np.ndarray:
-    """View of the blocks of ``x``: shape (..., n_blocks, nperseg)."""
+    """Strided view of the blocks of ``x`` (no copy): shape (..., n_blocks, nperseg)."""
     windows = np.lib.stride_tricks.sliding_window_view(x, layout.nperseg, axis=-1)
-    return windows[..., layout.starts, :]
+    step = layout.nperseg - layout.noverlap
+    first = int(layout.starts[0])
+    return windows[..., first : first + step * (layout.n_blocks - 1) + 1 : step, :]
 
 
 def _block_spectra(
     x: np.ndarray, layout: BlockLayout, window: np.ndarray, detrend: str
 ) -> np.ndarray:
     frames = _frames(x, layout)
-    if detrend == "constant":
-        frames = frames - frames.mean(axis=-1, keepdims=True)
-    elif detrend == "linear":
+    if detrend == "linear":
         frames = sp_signal.detrend(frames, axis=-1, type="linear")
-    elif detrend != "none":
+    elif detrend not in ("constant", "none"):
         raise SignalError(f"detrend must be 'constant', 'linear' or 'none', got {detrend!r}")
-    return sp_fft.rfft(frames * window, axis=-1)
+    spectra = sp_fft.rfft(frames * window, axis=-1)
+    if detrend == "constant":
+        # By linearity, removing each block's mean first equals subtracting mean · rfft(w).
+        spectra -= frames.mean(axis=-1, keepdims=True) * sp_fft.rfft(window)
+    return spectra
 
 
 def get_window(window: str | np.ndarray, nperseg: int) -> np.ndarray:
@@ -141,6 +145,12 @@ def get_window(window: str | np.ndarray, nperseg: int) -> np.ndarray:
     if w.shape != (nperseg,):
         raise SignalError(f"window array must have shape ({nperseg},), got {w.shape}")
     return w
+
+
+def _power(X: np.ndarray) -> np.ndarray:
+    """Σ over blocks of |X|², shape (..., n_freq)."""
+    return np.einsum("...bk,...bk->...k", X.real, X.real) + np.einsum(
+        "...bk,...bk->...k", X.imag, X.imag)
 
 
 @dataclass(frozen=True)
@@ -197,11 +207,13 @@ def cross_spectra(
     if layout.nperseg % 2 == 0:
         fold[-1] = 1.0
     fold *= scale
-    pxx = np.mean(X.real**2 + X.imag**2, axis=-2) * fold
+    n_blocks = X.shape[-2]
+    pxx = _power(X) * (fold / n_blocks)
     f = sp_fft.rfftfreq(layout.nperseg, d=1.0 / fs)
     if y is None:
         return Spectra(f=f, pxx=pxx, pyy=None, pxy=None)
     Y = _block_spectra(y, layout, w, detrend)
-    pyy = np.mean(Y.real**2 + Y.imag**2, axis=-2) * fold
-    pxy = np.mean(np.conj(X) * Y, axis=-2) * fold
+    pyy = _power(Y) * (fold / n_blocks)
+    # Σ_blocks conj(X)·Y without materialising the (..., n_blocks, n_freq) product.
+    pxy = np.einsum("...bk,...bk->...k", np.conj(X), Y) * (fold / n_blocks)
     return Spectra(f=f, pxx=pxx, pyy=pyy, pxy=pxy)

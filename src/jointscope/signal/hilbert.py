@@ -186,13 +186,17 @@ def _tail_correction(
 
 @lru_cache(maxsize=32)
 def _odd_kernel_fft(n: int) -> tuple[int, np.ndarray]:
-    """FFT of the odd-line kernel c(m) = −2j/(π m), m odd, for a two-sided grid of 2n−1 lines."""
-    length = 2 * n - 1
-    m = np.arange(-(length - 1), length)
+    """FFT of the odd-line kernel c(m) = −2j/(π m), m odd, over the offsets the output needs.
+
+    Outputs k = 0..n−1 from inputs i = −(n−1)..n−1 use offsets m = k − i in [−(n−1), 2n−2]
+    (3n − 2 values). A circular convolution of length L >= 3n − 2 leaves those outputs free
+    of wrap-around, so the FFT is half as long as a full linear convolution's.
+    """
+    m = np.arange(-(n - 1), 2 * n - 1)
     c = np.zeros(m.size, complex)
     odd = m % 2 != 0
     c[odd] = -2j / (np.pi * m[odd])
-    nfft = sp_fft.next_fast_len(length + c.size - 1)
+    nfft = sp_fft.next_fast_len(m.size)
     kernel = sp_fft.fft(c, nfft)
     kernel.setflags(write=False)
     return nfft, kernel
@@ -207,8 +211,8 @@ def _exact_core(W: np.ndarray) -> np.ndarray:
     n = W.shape[-1]
     nfft, kernel = _odd_kernel_fft(n)
     conv = sp_fft.ifft(sp_fft.fft(_two_sided(W), nfft, axis=-1) * kernel, axis=-1)
-    # Full convolution index of line k: (k + n − 1) for the data plus (2n − 2) for the kernel.
-    start = (n - 1) + (2 * n - 2)
+    # Input index q = i + n − 1 and kernel index r = m + n − 1 put line k at q + r = k + 2n − 2.
+    start = 2 * n - 2
     return conv[..., start : start + n]
 
 

@@ -128,7 +128,12 @@ class ShapeMoments:
 
 
 def shape_moments(
-    f: np.ndarray, X: np.ndarray, G: np.ndarray | None = None, band: Band | None = None
+    f: np.ndarray,
+    X: np.ndarray,
+    G: np.ndarray | None = None,
+    band: Band | None = None,
+    *,
+    region: np.ndarray | None = None,
 ) -> ShapeMoments:
     """Shape of the resonant peak of |X| between the half-power points of |G|.
 
@@ -146,20 +151,32 @@ def shape_moments(
         FRF that defines the region.
     band : (float, float), optional
         Where to look for the peak of |G|.
+    region : ndarray of bool, shape (..., n_freq), optional
+        A precomputed :func:`half_power_band` (saves recomputing it for G and H).
     """
-    region = half_power_band(f, X if G is None else G, band)
-    mag = np.where(region & np.isfinite(X), np.abs(X), 0.0)
+    if region is None:
+        region = half_power_band(f, X if G is None else G, band)
+    # Work on the span of lines any batch member's region covers, not the whole axis.
+    cols = np.flatnonzero(region.reshape(-1, f.size).any(axis=0))
+    if cols.size == 0:
+        nan = np.full(region.shape[:-1], np.nan)
+        return ShapeMoments(skewness=nan, kurtosis=nan.copy())
+    sl = slice(cols[0], cols[-1] + 1)
+    region, fr = region[..., sl], f[sl]
+    Xr = X[..., sl]
+    mag = np.where(region & np.isfinite(Xr), np.abs(Xr), 0.0)
     top = mag.max(axis=-1, keepdims=True)
-    w = np.maximum(mag - top / np.sqrt(2.0), 0.0) * region
+    w = np.maximum(mag - top / np.sqrt(2.0), 0.0)
     total = w.sum(axis=-1, keepdims=True)
     enough = np.count_nonzero(w > 0, axis=-1) >= 3
     with np.errstate(divide="ignore", invalid="ignore"):
         w = w / total
-        mean = np.sum(w * f, axis=-1, keepdims=True)
-        dev = f - mean
-        var = np.sum(w * dev**2, axis=-1)
-        skew = np.sum(w * dev**3, axis=-1) / var**1.5
-        kurt = np.sum(w * dev**4, axis=-1) / var**2
+        mean = np.sum(w * fr, axis=-1, keepdims=True)
+        dev = fr - mean
+        dev2 = dev * dev
+        var = np.sum(w * dev2, axis=-1)
+        skew = np.sum(w * dev2 * dev, axis=-1) / (var * np.sqrt(var))
+        kurt = np.sum(w * dev2 * dev2, axis=-1) / (var * var)
     return ShapeMoments(skewness=np.where(enough, skew, np.nan),
                         kurtosis=np.where(enough, kurt, np.nan))
 
@@ -225,8 +242,9 @@ def compute_indicators(
 def _band_indicators(f, G, H, name, band, form, work_form, out) -> None:
     """Add every indicator of one band to ``out``."""
     db = ratio_db(f, G, H, band)
-    sg = shape_moments(f, G, G, band)
-    sh = shape_moments(f, H, G, band)
+    region = half_power_band(f, G, band)
+    sg = shape_moments(f, G, region=region)
+    sh = shape_moments(f, H, region=region)
     values = {
         "rms_ratio": rms_ratio(f, G, H, band),
         "ratio_db_max": db.max,
