@@ -79,29 +79,52 @@ def test_clipping_and_low_coherence_become_warnings():
 
 
 def daisy_plan():
-    # 1024 samples, no time unit: fs = 1 (frequencies in cycles/sample), 384-sample Hann
-    # blocks with half overlap (4 blocks), bands inside the excited band 0-0.21.
+    # 1024 samples, no time unit: fs = 1 (frequencies in cycles/sample). The input is
+    # antiperiodic, x[n + 512] = −x[n] (correlation −0.996): one period of an odd-harmonic
+    # periodic excitation. So the blocks are its two half periods, rectangular, no overlap.
     return TestPlan().with_overrides({
-        "sample_rate": 1.0, "n_samples": 1024, "excitation.f_high": 0.21,
-        "frf.nperseg": 384, "frf.overlap": 0.5, "frf.n_blocks": "auto", "frf.discard": 0,
+        "sample_rate": 1.0, "n_samples": 1024, "excitation.f_high": 0.2,
+        "frf.nperseg": 512, "frf.overlap": 0.0, "frf.window": "boxcar",
+        "frf.odd_harmonics": True, "frf.n_blocks": 2, "frf.discard": 0,
         "bands": {"excited": [0.0, 0.2], "mode1": [0.04, 0.08], "mode2": [0.1, 0.15]},
     })
 
 
 def test_real_robot_arm_data(shared_data):
-    """DaISy robot arm: periodic sweep, torque in, acceleration out (see its .md)."""
+    """DaISy robot arm: periodic excitation, torque in, acceleration out (see its .md)."""
     rec = io.read(shared_data / "daisy_robot_arm.dat", format="table", sample_rate=1.0)
     assert rec.n_samples == 1024 and rec.names == ["ch0", "ch1"]
+    x = rec.samples("ch0")
+    assert np.corrcoef(x[512:], x[:512])[0, 1] < -0.99  # antiperiodic
     result = analyze(rec, daisy_plan())
     ch = result.channels["ch1"]
     f, G, coh = ch.frf.f, np.abs(ch.frf.values), ch.frf.coherence
-    excited = (f > 0) & (f < 0.2)
-    assert coh[excited].mean() > 0.85
-    # The two lightly damped modes found in the 1024-point DFT (0.058, 0.126 cycles/sample).
-    for lo, hi in ((0.04, 0.08), (0.1, 0.15)):
+    excited = f < 0.2
+    assert coh[excited].mean() > 0.95
+    # Its two lightly damped modes (0.0576 and 0.126 cycles/sample) stand out clearly and
+    # are measured with coherence above 0.9.
+    for lo, hi, fr in ((0.04, 0.08, 0.0576), (0.1, 0.15, 0.126)):
         band = (f >= lo) & (f <= hi)
-        peak = np.argmax(np.where(band, G, 0))
-        assert G[peak] > 3 * np.median(G[excited])
+        peak = np.flatnonzero(band)[np.argmax(G[band])]
+        assert f[peak] == pytest.approx(fr, abs=0.002)
+        assert G[peak] > 5 * np.median(G[excited])
+        assert coh[peak] > 0.9
     assert np.all(np.isfinite(ch.htf))
-    assert all(np.isfinite(v) for k, v in ch.indicators.items() if not k.startswith(("skew",
-                                                                                        "kurt")))
+    finite = [v for k, v in ch.indicators.items() if not k.startswith(("skew", "kurt"))]
+    assert all(np.isfinite(finite))
+    # The input itself has a weak line near 0.06: reported, not hidden.
+    assert all("excitation spectrum" in w for w in result.warnings)
+    assert not ch.warnings
+
+
+def test_real_robot_arm_welch_blocks_leak_at_the_resonances(shared_data):
+    """The same record with Hann blocks (a plan for non-periodic data) measures the sharp
+    modes with lower coherence: leakage of responses that ring longer than a block."""
+    rec = io.read(shared_data / "daisy_robot_arm.dat", format="table", sample_rate=1.0)
+    plan = daisy_plan().with_overrides({"frf.odd_harmonics": False, "frf.window": "hann",
+                                        "frf.overlap": 0.67, "frf.n_blocks": "auto"})
+    ch = analyze(rec, plan).channels["ch1"]
+    f, G, coh = ch.frf.f, np.abs(ch.frf.values), ch.frf.coherence
+    band = (f >= 0.1) & (f <= 0.15)
+    peak = np.flatnonzero(band)[np.argmax(G[band])]
+    assert coh[peak] < 0.9

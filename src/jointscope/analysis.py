@@ -75,7 +75,7 @@ def analyze_arrays(
     fr = plan.frf
     frf = estimate_frf(x, y, sample_rate, nperseg=fr.nperseg, overlap=fr.overlap,
                        n_blocks=fr.n_blocks, discard=fr.discard, window=fr.window,
-                       estimator=fr.estimator, form=form)
+                       estimator=fr.estimator, form=form, odd_harmonics=fr.odd_harmonics)
     # The indicators compare H with the conditioned G: the filled lines carry no data.
     G, n_filled = fill_low_frequency(frf.f, frf.values, frf.coherence, form=form,
                                      min_coherence=plan.hilbert.low_fill_coherence)
@@ -91,8 +91,8 @@ def analyze_arrays(
     # Filled lines hold no measurement, and the Nyquist line of an even block is real by
     # construction (no phase): neither enters the indicators.
     lines = np.arange(frf.f.size)
-    valid = lines > n_filled[..., None]
-    if plan.frf.nperseg % 2 == 0:
+    valid = lines >= n_filled[..., None] + (frf.f[0] == 0)
+    if frf.f[-1] == sample_rate / 2:
         valid = valid & (lines < frf.f.size - 1)
     indicators = compute_indicators(frf.f, G, htf, bands, form=form,
                                     work_form=plan.hilbert.work_form, valid=valid)
@@ -206,7 +206,7 @@ def analyze(
                             band=(max(plan.excitation.f_low, fs / plan.frf.nperseg),
                                   min(plan.excitation.f_high, fs / 2)),
                             n_blocks=plan.frf.n_blocks, discard=plan.frf.discard,
-                            window=plan.frf.window)
+                            window=plan.frf.window, odd_harmonics=plan.frf.odd_harmonics)
         warnings.extend(check.warnings)
     except SignalError as exc:
         warnings.append(f"excitation spectrum not checked: {exc}")

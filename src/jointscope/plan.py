@@ -20,6 +20,7 @@ A plan is loaded from TOML (every key optional; unknown keys are errors that nam
     window = "hann"
     estimator = "H1"
     min_coherence = 0.8        # below this mean coherence a channel gets a warning
+    odd_harmonics = false      # antiperiodic excitation: half-period blocks, boxcar, no overlap
 
     [hilbert]
     method = "exact"           # "exact" | "kao" | "quadrature"
@@ -73,6 +74,7 @@ class FrfSettings:
     window: str = "hann"
     estimator: str = "H1"
     min_coherence: float = 0.8
+    odd_harmonics: bool = False
 
     @property
     def noverlap(self) -> int:
@@ -241,6 +243,11 @@ def _validate(plan: TestPlan) -> None:
         raise ConfigError("plan key 'frf.discard' must be >= 0")
     if fr.estimator not in ("H1", "H2"):
         raise ConfigError(f"plan key 'frf.estimator' must be 'H1' or 'H2', got {fr.estimator!r}")
+    if not isinstance(fr.odd_harmonics, bool):
+        raise ConfigError("plan key 'frf.odd_harmonics' must be true or false")
+    if fr.odd_harmonics and (fr.overlap != 0 or fr.window != "boxcar"):
+        raise ConfigError("plan key 'frf.odd_harmonics' needs frf.overlap = 0 and "
+                          "frf.window = \"boxcar\" (blocks are half periods)")
     if not 0 <= _number(fr.min_coherence, "frf.min_coherence") <= 1:
         raise ConfigError("plan key 'frf.min_coherence' must be in [0, 1]")
     if ht.method not in METHODS:

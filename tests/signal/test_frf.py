@@ -94,3 +94,27 @@ def test_bad_inputs():
         estimate_frf(x, x, 100.0, nperseg=256, overlap=1.0)
     with pytest.raises(SignalError, match="sample rate"):
         estimate_frf(x, x, -1.0, nperseg=256)
+
+
+def test_odd_harmonic_blocks_are_leakage_free():
+    """An odd multisine (x(t + T/2) = −x(t)) through a known filter: exact FRF per line."""
+    fs, n = 100.0, 256  # half period 256 samples: odd harmonics at (k + ½)·fs/256
+    rng = np.random.default_rng(4)
+    t = np.arange(6 * n) / fs
+    k = np.arange(0, 100)
+    freqs = (k + 0.5) * fs / n
+    phases = rng.uniform(0, 2 * np.pi, k.size)
+    x = np.sum(np.cos(2 * np.pi * freqs[:, None] * t + phases[:, None]), axis=0)
+    assert np.allclose(x[n:2 * n], -x[:n])
+    b, a = digital_sdof(fs, 12.0, 0.05)
+    y = sp_signal.lfilter(b, a, np.tile(x, 4))[-x.size:]  # steady state
+    frf = estimate_frf(x, y, fs, nperseg=n, overlap=0.0, window="boxcar",
+                       odd_harmonics=True)
+    assert frf.f[0] == pytest.approx(0.5 * fs / n) and frf.n_blocks == 6
+    _, truth = sp_signal.freqz(b, a, worN=frf.f[:100], fs=fs)
+    np.testing.assert_allclose(frf.values[:100], truth, rtol=1e-6)
+    np.testing.assert_allclose(frf.coherence[:100], 1.0, rtol=1e-9)
+    with pytest.raises(SignalError, match="rectangular"):
+        estimate_frf(x, y, fs, nperseg=n, overlap=0.0, odd_harmonics=True)
+    with pytest.raises(SignalError, match="overlap"):
+        estimate_frf(x, y, fs, nperseg=n, window="boxcar", odd_harmonics=True)

@@ -94,7 +94,7 @@ def test_bad_grids_are_rejected(method):
     with pytest.raises(SignalError, match="uniform"):
         hilbert_frf(np.r_[f[:10], f[10:] + 0.01], G, method=method)
     with pytest.raises(SignalError, match="start at 0"):
-        hilbert_frf(f + 0.5, G, method=method)
+        hilbert_frf(f + 0.03, G, method=method)
     with pytest.raises(SignalError, match="NaN"):
         hilbert_frf(f, np.where(f > 3, np.nan, G), method=method)
     with pytest.raises(SignalError):
@@ -154,3 +154,16 @@ def test_kao_fig_3_4_fine_resolution_good_magnitude_match():
     s = kao_stats(0.05, extension=1.5, null_buffer=1 / 3)
     assert s["high"] < 0.05
     assert 0.93 < s["peak"] < 0.97  # still ~5 % low: what method="exact" removes
+
+
+@pytest.mark.parametrize("method", ["exact", "quadrature"])
+def test_half_line_grid_of_odd_harmonics(method):
+    df = 0.1
+    f = (np.arange(256) + 0.5) * df  # lines (k + ½)·df, no DC line
+    G = sdof_frf(f, 10.0, 0.1)
+    H = hilbert_frf(f, G, method=method)
+    assert rms_ratio(f, G, H, (1, 25.6)) < 0.005
+    assert abs(peak_ratio(f, G, H, (5, 15)) - 1) < 0.005
+    assert np.all((H / G).real > 0)
+    with pytest.raises(SignalError, match="kao"):
+        hilbert_frf(f, G, method="kao")

@@ -175,6 +175,21 @@ class Spectra:
     pxy: np.ndarray | None
 
 
+def _odd_harmonic_spectra(x: np.ndarray, layout: BlockLayout) -> np.ndarray:
+    """Block spectra at the odd harmonics of an antiperiodic signal, shape (..., b, N/2).
+
+    For x(t + N) = −x(t) (period 2N, odd harmonics only) the harmonic (2k + 1) of the period
+    is Σ_n x[n] e^{−jπ(2k+1)n/N} over a half period: the DFT of the block modulated by
+    e^{−jπn/N}. Alternate half periods are negated so that every block estimates the same
+    spectrum; with a rectangular window the result has no leakage.
+    """
+    n = layout.nperseg
+    frames = _frames(x, layout)
+    sign = np.where(np.arange(layout.n_blocks) % 2 == 0, 1.0, -1.0)[:, None]
+    mod = np.exp(-1j * np.pi * np.arange(n) / n)
+    return sp_fft.fft(frames * (sign * mod), axis=-1)[..., : n // 2]
+
+
 def cross_spectra(
     x: np.ndarray,
     y: np.ndarray | None,
@@ -182,6 +197,7 @@ def cross_spectra(
     layout: BlockLayout,
     window: str | np.ndarray = "hann",
     detrend: str = "constant",
+    odd_harmonics: bool = False,
 ) -> Spectra:
     """Block-averaged Pxx, Pyy and Pxy with density scaling (as ``scipy.signal.csd``).
 
@@ -197,22 +213,42 @@ def cross_spectra(
         Sample rate [Hz].
     layout : BlockLayout
         Block placement from :func:`block_layout`.
+    odd_harmonics : bool
+        The signals are antiperiodic with half period ``nperseg`` (see
+        :func:`_odd_harmonic_spectra`); lines are (k + ½)·fs/nperseg, window rectangular,
+        blocks must not overlap.
     """
-    w = get_window(window, layout.nperseg)
-    scale = 1.0 / (fs * np.sum(w * w))
-    X = _block_spectra(x, layout, w, detrend)
-    # One-sided density: double every line except DC and (for even nperseg) Nyquist.
-    fold = np.full(X.shape[-1], 2.0)
-    fold[0] = 1.0
-    if layout.nperseg % 2 == 0:
-        fold[-1] = 1.0
-    fold *= scale
+    if odd_harmonics:
+        if layout.noverlap:
+            raise SignalError("odd-harmonic blocks are half periods and must not overlap")
+        if not (isinstance(window, str) and window in ("boxcar", "rect", "rectangular")):
+            raise SignalError("odd-harmonic blocks use a rectangular window (window='boxcar')")
+
+        def transform(z):
+            return _odd_harmonic_spectra(z, layout)
+
+        n = layout.nperseg
+        f = (np.arange(n // 2) + 0.5) * fs / n
+        fold = np.full(f.size, 2.0 / (fs * n))
+    else:
+        w = get_window(window, layout.nperseg)
+
+        def transform(z):
+            return _block_spectra(z, layout, w, detrend)
+
+        f = sp_fft.rfftfreq(layout.nperseg, d=1.0 / fs)
+        # One-sided density: double every line except DC and (for even nperseg) Nyquist.
+        fold = np.full(f.size, 2.0)
+        fold[0] = 1.0
+        if layout.nperseg % 2 == 0:
+            fold[-1] = 1.0
+        fold /= fs * np.sum(w * w)
+    X = transform(x)
     n_blocks = X.shape[-2]
     pxx = _power(X) * (fold / n_blocks)
-    f = sp_fft.rfftfreq(layout.nperseg, d=1.0 / fs)
     if y is None:
         return Spectra(f=f, pxx=pxx, pyy=None, pxy=None)
-    Y = _block_spectra(y, layout, w, detrend)
+    Y = transform(y)
     pyy = _power(Y) * (fold / n_blocks)
     # Σ_blocks conj(X)·Y without materialising the (..., n_blocks, n_freq) product.
     pxy = np.einsum("...bk,...bk->...k", np.conj(X), Y) * (fold / n_blocks)

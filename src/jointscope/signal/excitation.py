@@ -238,6 +238,7 @@ def sweep_check(
     discard: int = 0,
     window: str = "hann",
     dropout_db: float = 10.0,
+    odd_harmonics: bool = False,
 ) -> SweepCheck:
     """Check the excitation spectrum that an FRF with this block setup will see.
 
@@ -260,15 +261,17 @@ def sweep_check(
         As in :func:`jointscope.signal.frf.estimate_frf`.
     dropout_db : float
         Depth below the median that counts as a drop-out [dB].
+    odd_harmonics : bool
+        Check the odd-harmonic lines of an antiperiodic excitation (see ``estimate_frf``).
     """
     x = np.asarray(x, dtype=float)
     if x.ndim != 1:
         raise SignalError(f"sweep_check takes one excitation, shape (n_samples,), got {x.shape}")
     _check_rate(fs)
     layout = block_layout(x.size, nperseg, noverlap, n_blocks, discard)
-    spec = cross_spectra(x, None, fs, layout, window=window)
+    spec = cross_spectra(x, None, fs, layout, window=window, odd_harmonics=odd_harmonics)
     f, psd = spec.f, spec.pxx
-    lo, hi = band if band is not None else (f[1], fs / 2)
+    lo, hi = band if band is not None else (f[1] if f[0] == 0 else f[0], fs / 2)
     sel = (f >= lo) & (f <= hi) & (f > 0)
     if not np.any(sel):
         raise SignalError(f"band {lo}–{hi} Hz holds no line at df = {f[1]:.4g} Hz")

@@ -127,6 +127,7 @@ def estimate_frf(
     estimator: str = "H1",
     detrend: str = "constant",
     form: str = "inertance",
+    odd_harmonics: bool = False,
 ) -> FRF:
     """Estimate FRFs from an excitation and responses by block-averaged spectra.
 
@@ -157,11 +158,17 @@ def estimate_frf(
         Per-block detrending, as in scipy.
     form : str
         Form of the result, given by the response quantity (default inertance).
+    odd_harmonics : bool
+        The excitation is periodic with period 2·nperseg and holds odd harmonics only
+        (x(t + T/2) = −x(t), e.g. an odd multisine). Blocks are then half periods, averaged
+        leakage-free at the odd harmonics f = (k + ½)·fs/nperseg; use ``window="boxcar"``
+        and ``overlap=0``. Lines then start at df/2, which :func:`hilbert_frf` accepts.
 
     Returns
     -------
     FRF
-        ``values`` of shape broadcast(x, y).shape[:-1] + (nperseg // 2 + 1,).
+        ``values`` of shape broadcast(x, y).shape[:-1] + (nperseg // 2 + 1,)
+        (nperseg // 2 lines with ``odd_harmonics``).
 
     Raises
     ------
@@ -183,7 +190,8 @@ def estimate_frf(
     _check_form(form)
     layout = block_layout(x.shape[-1], nperseg, overlap_samples(nperseg, overlap), n_blocks,
                           discard)
-    spec = cross_spectra(x, y, fs, layout, window=window, detrend=detrend)
+    spec = cross_spectra(x, y, fs, layout, window=window, detrend=detrend,
+                         odd_harmonics=odd_harmonics)
     with np.errstate(divide="ignore", invalid="ignore"):
         values = spec.pxy / spec.pxx if estimator == "H1" else spec.pyy / np.conj(spec.pxy)
         coherence = np.abs(spec.pxy) ** 2 / (spec.pxx * spec.pyy)

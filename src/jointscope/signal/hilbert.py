@@ -30,6 +30,7 @@ f = df, and return H on the same lines with the same shape.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -43,8 +44,21 @@ METHODS = ("exact", "kao", "quadrature")
 WORK_FORMS = {"mobility": 1, "receptance": 2}
 
 
-def _grid(f: np.ndarray) -> tuple[float, bool]:
-    """Line spacing and whether line 0 (f = 0) is missing; raises on a bad grid."""
+@dataclass(frozen=True)
+class _Grid:
+    """A uniform line grid: f_i = (i + shift)·df, i = 0..n−1, shift 0 (from DC) or ½.
+
+    Grids starting at df are completed with a DC line and marked ``padded``. The half-line
+    grid (shift ½) is that of an antiperiodic excitation (odd harmonics of its period); its
+    two-sided form has no line at 0 and every offset between lines is still whole.
+    """
+
+    df: float
+    shift: float
+    padded: bool
+
+
+def _grid(f: np.ndarray) -> _Grid:
     f = np.asarray(f, dtype=float)
     if f.ndim != 1 or f.size < 4:
         raise SignalError(f"frequency lines must be a 1-D array of at least 4 lines, got {f.shape}")
@@ -53,16 +67,16 @@ def _grid(f: np.ndarray) -> tuple[float, bool]:
         raise SignalError("frequency lines must increase")
     if not np.allclose(np.diff(f), df, rtol=1e-6, atol=0):
         raise SignalError("Hilbert transform needs uniformly spaced frequency lines")
-    if abs(f[0]) <= 1e-6 * df:
-        return float(df), False
-    if abs(f[0] - df) <= 1e-6 * df:
-        return float(df), True
+    for shift, padded in ((0.0, False), (1.0, True), (0.5, False)):
+        if abs(f[0] - shift * df) <= 1e-6 * df:
+            return _Grid(float(df), 0.0 if padded else shift, padded)
     raise SignalError(
-        f"frequency lines must start at 0 or at df = {df:g} Hz, got f[0] = {f[0]:g} Hz"
+        f"frequency lines must start at 0, at df/2 or at df (df = {df:g} Hz), "
+        f"got f[0] = {f[0]:g} Hz"
     )
 
 
-def _full_grid(f: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, bool]:
+def _full_grid(f: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray, _Grid]:
     G = np.asarray(G, dtype=complex)
     if G.shape[-1] != np.shape(f)[-1]:
         raise SignalError(
@@ -70,18 +84,23 @@ def _full_grid(f: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray, fl
         )
     if not np.all(np.isfinite(G)):
         raise SignalError("FRF contains NaN or Inf values")
-    df, missing_dc = _grid(f)
-    if missing_dc:
+    grid = _grid(f)
+    if grid.padded:
         G = np.concatenate([np.zeros((*G.shape[:-1], 1), complex), G], axis=-1)
     n = G.shape[-1]
-    return df * np.arange(n), G, df, missing_dc
+    return grid.df * (np.arange(n) + grid.shift), G, grid
+
+
+def _strip(H: np.ndarray, grid: _Grid) -> np.ndarray:
+    return H[..., 1:] if grid.padded else H
 
 
 def _to_work(f: np.ndarray, G: np.ndarray, form: str, work_form: str) -> np.ndarray:
     if work_form not in WORK_FORMS:
         raise SignalError(f"work_form must be one of {tuple(WORK_FORMS)}, got {work_form!r}")
     W = convert_form(f, G, form, work_form)
-    W[..., 0] = 0.0  # the work form vanishes at DC (it is 0/0 after a division)
+    if f[0] == 0:
+        W[..., 0] = 0.0  # the work form vanishes at DC (it is 0/0 after a division)
     return W
 
 
@@ -109,29 +128,40 @@ def _fit_tail(f: np.ndarray, G: np.ndarray, terms: int, fraction: float) -> np.n
     return coef
 
 
-def _odd_tail_sums_first(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """T⁺(k) = Σ_{i≥n, i−k odd} 1/(i(i−k)),  T⁻(k) = Σ_{i≥n, i+k odd} 1/(i(i+k)), exactly."""
+def _odd_tail_sums_first(n: int, shift: float) -> tuple[np.ndarray, np.ndarray]:
+    """Closed form (digamma) of the P = 1 sums of :func:`_odd_tail_sums`."""
     k = np.arange(n, dtype=float)
+    s2 = round(2 * shift)  # 0 or 1
     i0 = np.where((n - k) % 2 == 1, n, n + 1).astype(float)
-    u0 = np.where((n + k) % 2 == 1, n, n + 1).astype(float)
+    u0 = np.where((n + k + s2) % 2 == 1, n, n + 1).astype(float)
     tp = np.empty(n)
     tm = np.empty(n)
-    kk = k[1:]
-    tp[1:] = (special.digamma(i0[1:] / 2) - special.digamma((i0[1:] - kk) / 2)) / (2 * kk)
-    tm[1:] = (special.digamma((u0[1:] + kk) / 2) - special.digamma(u0[1:] / 2)) / (2 * kk)
-    tp[0] = special.polygamma(1, i0[0] / 2) / 4
-    tm[0] = special.polygamma(1, u0[0] / 2) / 4
+    ks = k + shift
+    ok = ks > 0
+    tp[ok] = (special.digamma((i0[ok] + shift) / 2) - special.digamma((i0[ok] - k[ok]) / 2)) / (
+        2 * ks[ok])
+    tm[ok] = (special.digamma((u0[ok] + k[ok] + 2 * shift) / 2)
+              - special.digamma((u0[ok] + shift) / 2)) / (2 * ks[ok])
+    if not ok[0]:  # k = 0 on the DC grid: Σ 1/i² over every other i
+        tp[0] = special.polygamma(1, i0[0] / 2) / 4
+        tm[0] = special.polygamma(1, u0[0] / 2) / 4
     return tp, tm
 
 
-def _odd_tail_sums(n: int, power: int, extent: int = 16) -> tuple[np.ndarray, np.ndarray]:
-    """T⁺_P(k) = Σ_{i≥n, i−k odd} 1/(i^P (i−k)) and T⁻_P(k) = Σ_{i≥n, i+k odd} 1/(i^P (i+k)).
+def _odd_tail_sums(
+    n: int, power: int, shift: float = 0.0, extent: int = 16
+) -> tuple[np.ndarray, np.ndarray]:
+    """Tail sums of the odd-line rule for data lines k = 0..n−1 of a grid (i + shift)·df:
+
+    T⁺_P(k) = Σ_{i≥n, i−k odd} 1/((i+s)^P (i−k)),
+    T⁻_P(k) = Σ_{u≥n, u+k+2s odd} 1/((u+s)^P (u+k+2s)).
 
     P = 1 in closed form (digamma); P ≥ 2 by direct summation to ``extent * n`` lines plus
-    the integral estimate of the remainder, relative error below 1e-9 of the term.
+    the integral estimate of the remainder.
     """
     if power == 1:
-        return _odd_tail_sums_first(n)
+        return _odd_tail_sums_first(n, shift)
+    s2 = round(2 * shift)
     k = np.arange(n)
     tp = np.zeros(n)
     tm = np.zeros(n)
@@ -139,10 +169,11 @@ def _odd_tail_sums(n: int, power: int, extent: int = 16) -> tuple[np.ndarray, np
     chunk = max(1, 4_000_000 // n)
     for a in range(n, stop, chunk):
         i = np.arange(a, min(a + chunk, stop))
-        ip = 1.0 / i.astype(float) ** power
-        odd_p = ((i[None, :] - k[:, None]) % 2) == 1  # i − k odd ⇔ i + k odd
-        tp += np.sum(np.where(odd_p, ip / (i[None, :] - k[:, None]), 0.0), axis=1)
-        tm += np.sum(np.where(odd_p, ip / (i[None, :] + k[:, None]), 0.0), axis=1)
+        ip = 1.0 / (i.astype(float) + shift) ** power
+        d_plus = i[None, :] - k[:, None]
+        d_minus = i[None, :] + k[:, None] + s2
+        tp += np.sum(np.where(d_plus % 2 == 1, ip / d_plus, 0.0), axis=1)
+        tm += np.sum(np.where(d_minus % 2 == 1, ip / d_minus, 0.0), axis=1)
     # Σ over every other i > stop of i^{-(P+1)} (1 + O(k/i)) ≈ stop^{-P} / (2P).
     tail = 1.0 / (2.0 * power * float(stop) ** power)
     tp += tail * (1 + k / stop)
@@ -151,18 +182,19 @@ def _odd_tail_sums(n: int, power: int, extent: int = 16) -> tuple[np.ndarray, np
 
 
 @lru_cache(maxsize=64)
-def _tail_weights(n: int, q: int, terms: int) -> tuple[np.ndarray, np.ndarray]:
+def _tail_weights(n: int, q: int, terms: int, shift: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Weights B⁺, B⁻ of shape (terms, n): HT of the unit tail term s^{-(p+q)} at df = 1.
 
-    The discrete odd-line rule over the lines |i| ≥ n of the tail a s^{-P} (positive side)
-    and conj(a) s^{-P} (negative side) gives (2j/π) Σ t_i / (i − k); with s = j2π i this is
-    B⁺_P(k) = (2j/π) (j2π)^{-P} T⁺_P(k) and B⁻_P(k) = −(2j/π) (−j2π)^{-P} T⁻_P(k).
+    The discrete odd-line rule over the tail lines beyond the data, a s^{-P} on the positive
+    side and conj(a) s^{-P} on the negative side, gives (2j/π) Σ t_i / (i − k); with
+    s = j2π(i + shift) this is B⁺_P = (2j/π) (j2π)^{-P} T⁺_P and
+    B⁻_P = −(2j/π) (−j2π)^{-P} T⁻_P.
     """
     bp = np.empty((terms, n), complex)
     bm = np.empty((terms, n), complex)
     for p in range(terms):
         power = p + q
-        tp, tm = _odd_tail_sums(n, power)
+        tp, tm = _odd_tail_sums(n, power, shift)
         bp[p] = (2j / np.pi) * (2j * np.pi) ** (-power) * tp
         bm[p] = -(2j / np.pi) * (-2j * np.pi) ** (-power) * tm
     bp.setflags(write=False)
@@ -171,10 +203,11 @@ def _tail_weights(n: int, q: int, terms: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _tail_correction(
-    f: np.ndarray, G: np.ndarray, df: float, q: int, terms: int, fraction: float
+    f: np.ndarray, G: np.ndarray, grid: _Grid, q: int, terms: int, fraction: float
 ) -> np.ndarray:
     coef = _fit_tail(f, G, terms, fraction)  # (..., terms)
-    bp, bm = _tail_weights(f.size, q, terms)
+    df = grid.df
+    bp, bm = _tail_weights(f.size, q, terms, grid.shift)
     powers = df ** (-(np.arange(terms) + q))  # s^{-P} = df^{-P} (j2π i)^{-P}
     return np.einsum("...p,pk->...k", coef * powers, bp) + np.einsum(
         "...p,pk->...k", np.conj(coef) * powers, bm
@@ -185,14 +218,15 @@ def _tail_correction(
 
 
 @lru_cache(maxsize=32)
-def _odd_kernel_fft(n: int) -> tuple[int, np.ndarray]:
+def _odd_kernel_fft(n: int, half: bool) -> tuple[int, np.ndarray]:
     """FFT of the odd-line kernel c(m) = −2j/(π m), m odd, over the offsets the output needs.
 
-    Outputs k = 0..n−1 from inputs i = −(n−1)..n−1 use offsets m = k − i in [−(n−1), 2n−2]
-    (3n − 2 values). A circular convolution of length L >= 3n − 2 leaves those outputs free
-    of wrap-around, so the FFT is half as long as a full linear convolution's.
+    Outputs k = 0..n−1 from the two-sided inputs use offsets m = k − i in [−(n−1), 2n−2]
+    (DC grid, inputs −(n−1)..n−1) or [−(n−1), 2n−1] (half-line grid, inputs −n..n−1). A
+    circular convolution as long as that kernel plus n − 1 (3n − 2, resp. 3n − 1) leaves
+    those outputs free of wrap-around: half the length of a full linear convolution.
     """
-    m = np.arange(-(n - 1), 2 * n - 1)
+    m = np.arange(-(n - 1), 2 * n - 1 + int(half))
     c = np.zeros(m.size, complex)
     odd = m % 2 != 0
     c[odd] = -2j / (np.pi * m[odd])
@@ -202,17 +236,22 @@ def _odd_kernel_fft(n: int) -> tuple[int, np.ndarray]:
     return nfft, kernel
 
 
-def _two_sided(W: np.ndarray) -> np.ndarray:
-    """Lines −(n−1)..(n−1) from lines 0..n−1, using W(−f) = conj W(f)."""
-    return np.concatenate([np.conj(W[..., :0:-1]), W], axis=-1)
+def _two_sided(W: np.ndarray, half: bool = False) -> np.ndarray:
+    """The negative lines from W(−f) = conj W(f), in order, followed by W.
+
+    DC grid: lines −(n−1)..(n−1) (line 0 once); half-line grid: −n..n−1 ((i + ½)·df).
+    """
+    negative = np.conj(W[..., ::-1]) if half else np.conj(W[..., :0:-1])
+    return np.concatenate([negative, W], axis=-1)
 
 
-def _exact_core(W: np.ndarray) -> np.ndarray:
+def _exact_core(W: np.ndarray, half: bool = False) -> np.ndarray:
     n = W.shape[-1]
-    nfft, kernel = _odd_kernel_fft(n)
-    conv = sp_fft.ifft(sp_fft.fft(_two_sided(W), nfft, axis=-1) * kernel, axis=-1)
-    # Input index q = i + n − 1 and kernel index r = m + n − 1 put line k at q + r = k + 2n − 2.
-    start = 2 * n - 2
+    nfft, kernel = _odd_kernel_fft(n, half)
+    conv = sp_fft.ifft(sp_fft.fft(_two_sided(W, half), nfft, axis=-1) * kernel, axis=-1)
+    # Input index q = i + q0 (q0 = n − 1, or n on the half grid) and kernel index
+    # r = m + n − 1 put output line k at q + r = k + q0 + n − 1.
+    start = 2 * n - 2 + int(half)
     return conv[..., start : start + n]
 
 
@@ -250,16 +289,16 @@ def hilbert_exact(
     ndarray, shape (..., n_freq), complex
         HTF in form ``form`` on the lines of ``f``.
     """
-    fg, Gg, df, missing_dc = _full_grid(f, G)
+    fg, Gg, grid = _full_grid(f, G)
     W = _to_work(fg, Gg, form, work_form)
-    Hw = _exact_core(W)
+    Hw = _exact_core(W, half=grid.shift > 0)
     if tail:
         if tail_terms < 1:
             raise SignalError(f"tail_terms must be at least 1, got {tail_terms}")
         Gi = convert_form(fg, Gg, form, "inertance")
-        Hw = Hw + _tail_correction(fg, Gi, df, WORK_FORMS[work_form], tail_terms, tail_fraction)
-    H = convert_form(fg, Hw, work_form, form)
-    return H[..., 1:] if missing_dc else H
+        Hw = Hw + _tail_correction(fg, Gi, grid, WORK_FORMS[work_form], tail_terms,
+                                   tail_fraction)
+    return _strip(convert_form(fg, Hw, work_form, form), grid)
 
 
 # --- kao: thesis Appendix A/B -------------------------------------------------------------
@@ -294,7 +333,10 @@ def hilbert_kao(
     """
     if not null_buffer >= 0:
         raise SignalError(f"null_buffer must be >= 0, got {null_buffer!r}")
-    fg, Gg, df, missing_dc = _full_grid(f, G)
+    fg, Gg, grid = _full_grid(f, G)
+    if grid.shift:
+        raise SignalError("method 'kao' needs lines starting at 0 or df (the thesis's grid)")
+    df = grid.df
     W = _to_work(fg, Gg, form, work_form)
     n = W.shape[-1]
     n_null = round(null_buffer * n)
@@ -310,8 +352,7 @@ def hilbert_kao(
     kernel = np.concatenate([[0.0], sgn, [0.0], -sgn[::-1]])
     Hs = sp_fft.fft(sp_fft.ifft(spectrum, axis=-1) * sp_fft.ifft(kernel), axis=-1)
     Hw = Hs[..., :n] * period * df
-    H = convert_form(fg, Hw, work_form, form)
-    return H[..., 1:] if missing_dc else H
+    return _strip(convert_form(fg, Hw, work_form, form), grid)
 
 
 # --- quadrature: direct principal value ----------------------------------------------------
@@ -323,7 +364,7 @@ def _tail_integral_weights(f: np.ndarray, q: int, terms: int) -> tuple[np.ndarra
     With r = f/F, ∫_F^∞ φ^{-P}/(φ − f) dφ = F^{-P} I_P(r), I_P(r) = Σ_{m≥P} r^{m−P}/m, and the
     negative side gives −(−1)^P F^{-P} I_P(−r). At the edge line (r = 1) the logarithmic
     singularity of the tail pairs with that of the last data interval in the principal value;
-    both are dropped, i.e. −ln(1 − r) is read as ln(n − 1) with distances in lines.
+    both are dropped, i.e. −ln(1 − r) is read as ln(F/df) with distances in lines.
     """
     F = f[-1]
     r = f / F
@@ -340,7 +381,7 @@ def _tail_integral_weights(f: np.ndarray, q: int, terms: int) -> tuple[np.ndarra
         edge = xb >= 1.0
         log_term = np.empty_like(xb)
         log_term[~edge] = -np.log1p(-xb[~edge])
-        log_term[edge] = np.log(f.size - 1)
+        log_term[edge] = np.log(F / (f[1] - f[0]))
         out[~small] = (log_term - head) / xb**power
         return out
 
@@ -369,18 +410,20 @@ def hilbert_quadrature(
     logarithmic singularities cancel in the principal value. O(n²) per spectrum.
     Parameters are as in :func:`hilbert_exact`; the tail is integrated in closed form.
     """
-    fg, Gg, _df, missing_dc = _full_grid(f, G)
+    fg, Gg, grid = _full_grid(f, G)
     W = _to_work(fg, Gg, form, work_form)
     n = W.shape[-1]
-    two = _two_sided(W)  # nodes −(n−1)..(n−1), in units of df
-    nodes = np.arange(-(n - 1), n, dtype=float)
-    dW = np.diff(two, axis=-1)  # (..., 2n−2)
+    half = grid.shift > 0
+    two = _two_sided(W, half)
+    nodes = np.arange(-(n - 1) - int(half), n, dtype=float) + grid.shift  # in lines
+    first = n - 1 + int(half)  # index of line 0 in the two-sided array
+    dW = np.diff(two, axis=-1)
     Hw = np.empty(W.shape, complex)
     for k in range(n):
-        d = nodes - k  # node positions relative to the target line
+        d = nodes - (k + grid.shift)  # node positions relative to the target line
         with np.errstate(divide="ignore"):
             logs = np.log(np.abs(d))
-        logs[n - 1 + k] = 0.0  # the singular node: its two log terms cancel in the PV
+        logs[first + k] = 0.0  # the singular node: its two log terms cancel in the PV
         dlog = np.diff(logs)  # ln|d_{i+1}| − ln|d_i|
         # Linear interpolant of interval i evaluated at the target: W_i + ΔW_i · (k − x_i).
         lin = two[..., :-1] + dW * (-d[:-1])
@@ -393,8 +436,7 @@ def hilbert_quadrature(
         Hw = Hw + np.einsum("...p,pk->...k", coef, bp) + np.einsum(
             "...p,pk->...k", np.conj(coef), bm
         )
-    H = convert_form(fg, Hw, work_form, form)
-    return H[..., 1:] if missing_dc else H
+    return _strip(convert_form(fg, Hw, work_form, form), grid)
 
 
 def hilbert_frf(
