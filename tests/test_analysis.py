@@ -47,7 +47,7 @@ def test_batched_core_equals_per_record():
     x = np.stack([r.samples("u") for r in recs])[:, None, :]
     y = np.stack([r.data[1:] for r in recs])
     batch = analyze_arrays(x, y, 125.0, TestPlan())
-    assert batch.frf.values.shape == (3, 3, 257)
+    assert batch.frf.values.shape == (3, 3, 247)  # lines 0..60 Hz, the sweep's top
     single = analyze(recs[1]).channels["B"]
     np.testing.assert_allclose(batch.frf.values[1, 1], single.frf.values, rtol=1e-12)
     assert batch.indicators["rms_ratio:full"][1, 1] == pytest.approx(

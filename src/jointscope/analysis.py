@@ -30,7 +30,8 @@ class BatchResult:
     Attributes
     ----------
     frf : FRF
-        ``values`` and ``coherence`` of shape (..., n_freq).
+        ``values`` and ``coherence`` of shape (..., n_freq), on the lines up to the sweep's
+        top frequency (the excited band).
     htf : ndarray, shape (..., n_freq), complex
         Hilbert transform of the FRF, same form.
     indicators : dict of str to ndarray, each of shape (...)
@@ -76,6 +77,12 @@ def analyze_arrays(
     frf = estimate_frf(x, y, sample_rate, nperseg=fr.nperseg, overlap=fr.overlap,
                        n_blocks=fr.n_blocks, discard=fr.discard, window=fr.window,
                        estimator=fr.estimator, form=form, odd_harmonics=fr.odd_harmonics)
+    # Lines above the sweep's top frequency were never excited: their FRF is noise, which the
+    # Hilbert transform would spread over the whole band. Analyse the excited lines only.
+    keep = frf.f <= plan.excitation.f_high + 0.5 * (frf.f[1] - frf.f[0])
+    if not np.all(keep):
+        frf = FRF(frf.f[keep], frf.values[..., keep], frf.coherence[..., keep], frf.form,
+                  frf.estimator, frf.n_blocks)
     # The indicators compare H with the conditioned G: the filled lines carry no data.
     G, n_filled = fill_low_frequency(frf.f, frf.values, frf.coherence, form=form,
                                      min_coherence=plan.hilbert.low_fill_coherence)
