@@ -36,6 +36,8 @@ def test_toml_round_trip(tmp_path):
         ("[frf]\nnperseg = 'big'", "frf.nperseg"),
         ("[excitation]\nf_high = 80", "Nyquist"),
         ("[hilbert]\nmethod = 'fast'", "hilbert.method"),
+        ("[hilbert]\ntail_terms = 9", "hilbert.tail_terms"),
+        ("[frf]\nodd_harmonics = true", "odd_harmonics"),
         ("[bands]\nx = [20, 10]", "bands.x"),
         ("[frf]\nn_blocks = 20", "needs"),
         ("n_samples = ", "not valid TOML"),

@@ -87,7 +87,7 @@ def analyze_arrays(
     G, n_filled = fill_low_frequency(frf.f, frf.values, frf.coherence, form=form,
                                      min_coherence=plan.hilbert.low_fill_coherence)
     htf = hilbert_frf(frf.f, G, form=form, method=plan.hilbert.method,
-                      work_form=plan.hilbert.work_form)
+                      **plan.hilbert.options())
     bands = plan.resolved_bands(sample_rate / 2)
     for name, (lo, hi) in bands.items():
         if not np.any((frf.f >= lo) & (frf.f <= hi) & (frf.f > 0)):

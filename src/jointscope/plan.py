@@ -26,6 +26,8 @@ A plan is loaded from TOML (every key optional; unknown keys are errors that nam
     method = "exact"           # "exact" | "kao" | "quadrature"
     work_form = "mobility"
     low_fill_coherence = 0.5   # leading lines below this coherence get the stiffness line
+    tail_terms = 2             # tail above the band: G ≈ Σ a_p (j2πf)^-p, p < tail_terms
+    tail_fraction = 0.2        # top fraction of the lines the tail is fitted on
 
     [bands]                    # name = [low, high] in Hz; "nyquist" for the top
     full = [0.0, "nyquist"]
@@ -88,6 +90,17 @@ class HilbertSettings:
     method: str = "exact"
     work_form: str = "mobility"
     low_fill_coherence: float = 0.5
+    # Measured FRFs: a two-term tail fitted over the top 20 % extrapolates robustly; the
+    # three-term fit over 5 % (hilbert_exact's default, best on analytic FRFs) amplifies noise.
+    tail_terms: int = 2
+    tail_fraction: float = 0.2
+
+    def options(self) -> dict:
+        """Keyword options of :func:`jointscope.signal.hilbert_frf` for this method."""
+        opts: dict = {"work_form": self.work_form}
+        if self.method != "kao":
+            opts.update(tail_terms=self.tail_terms, tail_fraction=self.tail_fraction)
+        return opts
 
 
 @dataclass(frozen=True)
@@ -254,6 +267,10 @@ def _validate(plan: TestPlan) -> None:
         raise ConfigError(f"plan key 'hilbert.method' must be one of {METHODS}, got {ht.method!r}")
     if not 0 <= _number(ht.low_fill_coherence, "hilbert.low_fill_coherence") <= 1:
         raise ConfigError("plan key 'hilbert.low_fill_coherence' must be in [0, 1]")
+    if not 1 <= _number(ht.tail_terms, "hilbert.tail_terms", integer=True) <= 5:
+        raise ConfigError("plan key 'hilbert.tail_terms' must be between 1 and 5")
+    if not 0 < _number(ht.tail_fraction, "hilbert.tail_fraction") <= 0.5:
+        raise ConfigError("plan key 'hilbert.tail_fraction' must be in (0, 0.5]")
     if ht.work_form not in WORK_FORMS:
         raise ConfigError(f"plan key 'hilbert.work_form' must be one of {tuple(WORK_FORMS)}")
     for name, (lo, hi) in plan.bands.items():

@@ -167,3 +167,32 @@ def test_half_line_grid_of_odd_harmonics(method):
     assert np.all((H / G).real > 0)
     with pytest.raises(SignalError, match="kao"):
         hilbert_frf(f, G, method="kao")
+
+
+def free_free_two_mass(f, fn=10.0, zeta=0.05):
+    """Inertances of two unit masses joined by a spring and damper, force on mass 1:
+    a rigid-body mode makes the mobility infinite at DC, the inertance stays finite."""
+    s = 2j * np.pi * f[1:]
+    wn = 2 * np.pi * fn
+    k, c = wn**2 / 2, zeta * wn
+    det = s**2 * (s**2 + 2 * (c * s + k))
+    a11 = np.r_[0.0, s**2 * (s**2 + c * s + k) / det]
+    a21 = np.r_[0.0, s**2 * (c * s + k) / det]
+    a11[0], a21[0] = 0.5, 0.5  # 1 / total mass at DC
+    return a11, a21
+
+
+@pytest.mark.parametrize("method", ["exact", "quadrature"])
+def test_inertance_work_form_for_free_structures(method):
+    f = grid(0.05, 40.0)
+    a11, a21 = free_free_two_mass(f)
+    for G in (a11, a21):
+        good = rms_ratio(f, G, hilbert_frf(f, G, method=method, work_form="inertance"),
+                         (1, 39))
+        bad = rms_ratio(f, G, hilbert_frf(f, G, method=method), (1, 39))
+        assert good < 0.2
+        assert bad > 4 * good
+    H = hilbert_frf(f, a21, method=method, work_form="inertance")
+    assert np.all((H[1:] / a21[1:]).real > 0)
+    with pytest.raises(SignalError, match="tail"):
+        hilbert_frf(f, a21, method=method, work_form="inertance", tail=False)

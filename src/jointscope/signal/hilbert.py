@@ -41,7 +41,8 @@ from jointscope.errors import SignalError
 from jointscope.signal.frf import convert_form
 
 METHODS = ("exact", "kao", "quadrature")
-WORK_FORMS = {"mobility": 1, "receptance": 2}
+#: Form the transform works in → power q of 1/s by which it differs from inertance.
+WORK_FORMS = {"inertance": 0, "mobility": 1, "receptance": 2}
 
 
 @dataclass(frozen=True)
@@ -100,7 +101,12 @@ def _to_work(f: np.ndarray, G: np.ndarray, form: str, work_form: str) -> np.ndar
         raise SignalError(f"work_form must be one of {tuple(WORK_FORMS)}, got {work_form!r}")
     W = convert_form(f, G, form, work_form)
     if f[0] == 0:
-        W[..., 0] = 0.0  # the work form vanishes at DC (it is 0/0 after a division)
+        if work_form == "inertance":
+            # A free structure's inertance is finite and real at DC; the measured DC line
+            # (mean-removed blocks) is not, so continue line 1 there.
+            W[..., 0] = W[..., 1].real
+        else:
+            W[..., 0] = 0.0  # mobility and receptance vanish at DC (0/0 after a division)
     return W
 
 
@@ -181,6 +187,15 @@ def _odd_tail_sums(
     return tp, tm
 
 
+def _odd_tail_difference(n: int, shift: float) -> np.ndarray:
+    """D(k) = Σ_{i≥n, i−k odd} 1/(i−k) − Σ_{u≥n, u+k+2s odd} 1/(u+k+2s), in closed form."""
+    k = np.arange(n, dtype=float)
+    s2 = round(2 * shift)
+    i0 = np.where((n - k) % 2 == 1, n, n + 1).astype(float)
+    u0 = np.where((n + k + s2) % 2 == 1, n, n + 1).astype(float)
+    return (special.digamma((u0 + k + s2) / 2) - special.digamma((i0 - k) / 2)) / 2
+
+
 @lru_cache(maxsize=64)
 def _tail_weights(n: int, q: int, terms: int, shift: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Weights B⁺, B⁻ of shape (terms, n): HT of the unit tail term s^{-(p+q)} at df = 1.
@@ -194,6 +209,12 @@ def _tail_weights(n: int, q: int, terms: int, shift: float = 0.0) -> tuple[np.nd
     bm = np.empty((terms, n), complex)
     for p in range(terms):
         power = p + q
+        if power == 0:
+            # The constant (mass-line) term of an inertance: each side's sum diverges, their
+            # difference converges, and only the real part of the constant (the physical,
+            # real mass line) contributes: a B⁺ + conj(a) B⁻ = Re(a) (2j/π) D.
+            bp[p] = bm[p] = (1j / np.pi) * _odd_tail_difference(n, shift)
+            continue
         tp, tm = _odd_tail_sums(n, power, shift)
         bp[p] = (2j / np.pi) * (2j * np.pi) ** (-power) * tp
         bm[p] = -(2j / np.pi) * (-2j * np.pi) ** (-power) * tm
@@ -209,9 +230,14 @@ def _tail_correction(
     df = grid.df
     bp, bm = _tail_weights(f.size, q, terms, grid.shift)
     powers = df ** (-(np.arange(terms) + q))  # s^{-P} = df^{-P} (j2π i)^{-P}
-    return np.einsum("...p,pk->...k", coef * powers, bp) + np.einsum(
+    out = np.einsum("...p,pk->...k", coef * powers, bp) + np.einsum(
         "...p,pk->...k", np.conj(coef) * powers, bm
     )
+    if q == 0:
+        # In inertance the mass line is an impulse at t = 0, causal but invisible to the
+        # principal value (the transform of a constant is 0): H = HT(G) + G(∞).
+        out = out + coef[..., :1].real
+    return out
 
 
 # --- exact: odd-line kernel, linear convolution -------------------------------------------
@@ -263,7 +289,7 @@ def hilbert_exact(
     work_form: str = "mobility",
     tail: bool = True,
     tail_terms: int = 3,
-    tail_fraction: float = 0.2,
+    tail_fraction: float = 0.05,
 ) -> np.ndarray:
     """HT by the odd-line rule with linear convolution and an analytic tail.
 
@@ -275,8 +301,10 @@ def hilbert_exact(
         FRF in form ``form``.
     form : str
         Form of ``G`` (receptance, mobility or inertance).
-    work_form : {"mobility", "receptance"}
-        Form in which the transform is taken (must vanish at high frequency).
+    work_form : {"mobility", "receptance", "inertance"}
+        Form in which the transform is taken. Mobility (default) and receptance vanish at
+        high frequency; inertance suits free structures (a rigid-body mode makes the
+        mobility infinite at DC), its real mass line being handled by the tail.
     tail : bool
         Add the transform of the fitted tail above the band edge (recommended).
     tail_terms : int
@@ -292,6 +320,8 @@ def hilbert_exact(
     fg, Gg, grid = _full_grid(f, G)
     W = _to_work(fg, Gg, form, work_form)
     Hw = _exact_core(W, half=grid.shift > 0)
+    if work_form == "inertance" and not tail:
+        raise SignalError("the inertance work form needs the tail model (tail=True)")
     if tail:
         if tail_terms < 1:
             raise SignalError(f"tail_terms must be at least 1, got {tail_terms}")
@@ -387,6 +417,14 @@ def _tail_integral_weights(f: np.ndarray, q: int, terms: int) -> tuple[np.ndarra
 
     for p in range(terms):
         power = p + q
+        if power == 0:
+            # Real mass line: (j/π) Re(a) ∫_F^∞ [1/(φ − f) − 1/(φ + f)] dφ = ... ln((F+f)/(F−f)).
+            edge = r >= 1.0
+            log_minus = np.empty_like(r)
+            log_minus[~edge] = -np.log1p(-r[~edge])
+            log_minus[edge] = np.log(F / (f[1] - f[0]))
+            bp[p] = bm[p] = (1j / (2 * np.pi)) * (np.log1p(r) + log_minus)
+            continue
         coef = (1j / np.pi) * (2j * np.pi) ** (-power) * F ** (-power)
         bp[p] = coef * integral(power, r)
         bm[p] = coef * (-((-1.0) ** power)) * integral(power, -r)
@@ -401,7 +439,7 @@ def hilbert_quadrature(
     work_form: str = "mobility",
     tail: bool = True,
     tail_terms: int = 3,
-    tail_fraction: float = 0.2,
+    tail_fraction: float = 0.05,
 ) -> np.ndarray:
     """HT by direct principal-value integration of the piecewise-linear interpolant.
 
@@ -436,6 +474,10 @@ def hilbert_quadrature(
         Hw = Hw + np.einsum("...p,pk->...k", coef, bp) + np.einsum(
             "...p,pk->...k", np.conj(coef), bm
         )
+        if work_form == "inertance":
+            Hw = Hw + coef[..., :1].real  # the mass line's impulse at t = 0 (see exact)
+    elif work_form == "inertance":
+        raise SignalError("the inertance work form needs the tail model (tail=True)")
     return _strip(convert_form(fg, Hw, work_form, form), grid)
 
 
