@@ -109,11 +109,13 @@ def daisy(data: Path) -> None:
         return
     rec = io.read(path, format="table", sample_rate=1.0)
     base = {"sample_rate": 1.0, "n_samples": 1024, "excitation.f_high": 0.2,
-            "frf.discard": 0, "bands": {"excited": [0.0, 0.2]}}
+            "frf.discard": 0, "bands": {"excited": [0.0, 0.2], "m1": [0.04, 0.08],
+                                        "m2": [0.1, 0.15]}}
+    odd = {**base, "frf.nperseg": 512, "frf.overlap": 0.0, "frf.window": "boxcar",
+           "frf.odd_harmonics": True, "frf.n_blocks": 2}
     plans = {
-        "odd harmonics, 2 half periods, boxcar": {**base, "frf.nperseg": 512,
-                                                  "frf.overlap": 0.0, "frf.window": "boxcar",
-                                                  "frf.odd_harmonics": True, "frf.n_blocks": 2},
+        "odd harmonics, 2 half periods, boxcar": odd,
+        "same, inertance work form": {**odd, "hilbert.work_form": "inertance"},
         "Hann 512, 67 % overlap": {**base, "frf.nperseg": 512, "frf.overlap": 0.67,
                                    "frf.n_blocks": "auto"},
         "Hann 256, 50 % overlap": {**base, "frf.nperseg": 256, "frf.overlap": 0.5,
@@ -121,8 +123,8 @@ def daisy(data: Path) -> None:
     }
     print("## DaISy robot arm (1024 samples, fs = 1 cycle/sample)\n")
     print("| plan | blocks | mean γ² 0–0.2 | mode 1 f, γ² | mode 2 f, γ² | rms_ratio 0–0.2 "
-          "| NPR 0–0.2 |")
-    print("|---|---|---|---|---|---|---|")
+          "| NPR 0–0.2 | peak ratio mode 1, 2 |")
+    print("|---|---|---|---|---|---|---|---|")
     for label, over in plans.items():
         res = analyze(rec, TestPlan().with_overrides(over)).channels["ch1"]
         f, G, c = res.frf.f, np.abs(res.frf.values), res.frf.coherence
@@ -133,8 +135,26 @@ def daisy(data: Path) -> None:
             cells.append(f"{f[i]:.4f}, {c[i]:.3f}")
         ex = (f > 0) & (f < 0.2)
         print(f"| {label} | {res.frf.n_blocks} | {c[ex].mean():.3f} | {cells[0]} | {cells[1]} "
-              f"| {res.indicators['rms_ratio:excited']:.3f} | "
-              f"{res.indicators['npr:excited']:.4f} |")
+              f"| {res.indicators['rms_ratio:excited']:.1f} | "
+              f"{res.indicators['npr:excited']:.3f} | {res.indicators['peak_ratio:m1']:.3f}, "
+              f"{res.indicators['peak_ratio:m2']:.3f} |")
+    print()
+
+
+def rig_table() -> None:
+    from jointscope.analysis import analyze_arrays
+    from jointscope.sim import linear_rig_recording
+
+    print("## Linear test rig (jointscope demo): default plan, modes at 8, 20, 35 Hz\n")
+    print("| output noise | rms_ratio 0–30 Hz A, B, C | rms_ratio full A, B, C | NPR full "
+          "A, B, C |")
+    print("|---|---|---|---|")
+    for noise in (0.0, 1e-3, 1e-2):
+        rec = linear_rig_recording(noise=noise)
+        b = analyze_arrays(rec.data[0], rec.data[1:], rec.sample_rate, TestPlan())
+        cells = [", ".join(f"{v:.3f}" for v in b.indicators[k])
+                 for k in ("rms_ratio:0-30", "rms_ratio:full", "npr:full")]
+        print(f"| {noise:g} | {cells[0]} | {cells[1]} | {cells[2]} |")
     print()
 
 
@@ -144,6 +164,7 @@ def main() -> None:
     sdof_table()
     coulomb_table()
     frf_table()
+    rig_table()
     daisy(data)
 
 
