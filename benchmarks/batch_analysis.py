@@ -8,7 +8,8 @@ Appendix B transform (method="kao") and the indicators, one channel at a time. T
 path is jointscope.analysis.analyze_arrays on all records at once (in chunks of 250 to
 bound memory).
 
-Run:  python benchmarks/batch_analysis.py [--records 1000] [--json]
+Run:  OMP_NUM_THREADS=1 taskset -c 0 python benchmarks/batch_analysis.py [--records 1000]
+      [--repeat 3] [--json]
 """
 
 from __future__ import annotations
@@ -75,17 +76,22 @@ def batched(xs, ys, fs, plan, chunk=250):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--records", type=int, default=1000)
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="timed runs of each path, interleaved; the fastest counts")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     xs, ys, fs, plan = make_records(args.records)
     batched(xs[:4], ys[:4], fs, plan)  # warm caches (kernel FFTs, tail weights)
     per_record_loop(xs[:2], ys[:2], fs, plan)
-    t0 = time.perf_counter()
-    batched(xs, ys, fs, plan)
-    t_batch = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    per_record_loop(xs, ys, fs, plan)
-    t_loop = time.perf_counter() - t0
+    # Interleaved repeats, minimum of each: robust against other load on the machine.
+    t_batch = t_loop = np.inf
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        batched(xs, ys, fs, plan)
+        t_batch = min(t_batch, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        per_record_loop(xs, ys, fs, plan)
+        t_loop = min(t_loop, time.perf_counter() - t0)
     result = {
         "records": args.records,
         "channels": ys.shape[1],

@@ -129,8 +129,13 @@ def _block_spectra(
         raise SignalError(f"detrend must be 'constant', 'linear' or 'none', got {detrend!r}")
     spectra = sp_fft.rfft(frames * window, axis=-1)
     if detrend == "constant":
-        # By linearity, removing each block's mean first equals subtracting mean · rfft(w).
-        spectra -= frames.mean(axis=-1, keepdims=True) * sp_fft.rfft(window)
+        # By linearity, removing each block's mean first equals subtracting mean · rfft(w);
+        # rfft(w) is sparse for the usual windows (3 lines for a periodic Hann), so only the
+        # lines where it is not negligible are touched.
+        W = sp_fft.rfft(window)
+        lines = np.flatnonzero(np.abs(W) > 1e-13 * np.abs(W).max())
+        mean = frames.mean(axis=-1, keepdims=True)
+        spectra[..., lines] -= mean * W[lines]
     return spectra
 
 

@@ -69,14 +69,6 @@ def _ratio(G: np.ndarray, H: np.ndarray) -> np.ndarray:
         return np.abs(np.asarray(H) / np.asarray(G))
 
 
-def rms_ratio(f: np.ndarray, G: np.ndarray, H: np.ndarray, band: Band | None = None) -> np.ndarray:
-    """sqrt(mean (|H/G| − 1)²) over the band; shape (...). Lines where G = 0 are skipped."""
-    m = band_mask(f, band)
-    r = _ratio(G[..., m], H[..., m]) - 1.0
-    r = np.where(np.isfinite(r), r, np.nan)
-    return np.sqrt(np.nanmean(r**2, axis=-1))
-
-
 @dataclass(frozen=True)
 class RatioDb:
     """Extremes of 20·log10|H/G| over a band [dB], each of shape (...)."""
@@ -86,22 +78,48 @@ class RatioDb:
     span: np.ndarray
 
 
-def ratio_db(f: np.ndarray, G: np.ndarray, H: np.ndarray, band: Band | None = None) -> RatioDb:
-    """Max, min and span (max − min) of 20·log10|H/G| over the band (Tables 4.5, 4.8)."""
-    m = band_mask(f, band)
+def _finite(x: np.ndarray) -> np.ndarray:
+    return np.where(np.isfinite(x), x, np.nan)
+
+
+def _rms_of_ratio(ratio: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.nanmean((ratio - 1.0) ** 2, axis=-1))
+
+
+def _db_of_ratio(ratio: np.ndarray) -> RatioDb:
     with np.errstate(divide="ignore"):
-        db = 20.0 * np.log10(_ratio(G[..., m], H[..., m]))
-    db = np.where(np.isfinite(db), db, np.nan)
+        db = _finite(20.0 * np.log10(ratio))
     hi = np.nanmax(db, axis=-1)
     lo = np.nanmin(db, axis=-1)
     return RatioDb(max=hi, min=lo, span=hi - lo)
 
 
+def _peak_of_mags(mag_g: np.ndarray, mag_h: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.nanmax(mag_h, axis=-1) / np.nanmax(mag_g, axis=-1)
+
+
+def _npr_of(diff2: np.ndarray, power: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.nansum(diff2, axis=-1) / (4.0 * np.nansum(power, axis=-1))
+
+
+def rms_ratio(f: np.ndarray, G: np.ndarray, H: np.ndarray, band: Band | None = None) -> np.ndarray:
+    """sqrt(mean (|H/G| − 1)²) over the band; shape (...). Lines where G = 0 are skipped."""
+    m = band_mask(f, band)
+    return _rms_of_ratio(_finite(_ratio(G[..., m], H[..., m])))
+
+
+def ratio_db(f: np.ndarray, G: np.ndarray, H: np.ndarray, band: Band | None = None) -> RatioDb:
+    """Max, min and span (max − min) of 20·log10|H/G| over the band (Tables 4.5, 4.8)."""
+    m = band_mask(f, band)
+    return _db_of_ratio(_ratio(G[..., m], H[..., m]))
+
+
 def peak_ratio(f: np.ndarray, G: np.ndarray, H: np.ndarray, band: Band | None = None) -> np.ndarray:
     """max|H| / max|G| over the band (Fig. 3.14); falls below 1 as friction grows."""
     m = band_mask(f, band)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.nanmax(np.abs(H[..., m]), axis=-1) / np.nanmax(np.abs(G[..., m]), axis=-1)
+    return _peak_of_mags(np.abs(G[..., m]), np.abs(H[..., m]))
 
 
 def half_power_band(f: np.ndarray, G: np.ndarray, band: Band | None = None) -> np.ndarray:
@@ -199,9 +217,7 @@ def npr(
     m = band_mask(f, band)
     Gw = convert_form(f, G, form, work_form)[..., m]
     Hw = convert_form(f, H, form, work_form)[..., m]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.nansum(np.abs(Gw - Hw) ** 2, axis=-1) / (
-            4.0 * np.nansum(np.abs(Gw) ** 2, axis=-1))
+    return _npr_of(np.abs(Gw - Hw) ** 2, np.abs(Gw) ** 2)
 
 
 def compute_indicators(
@@ -228,30 +244,42 @@ def compute_indicators(
     if G.shape != H.shape:
         raise SignalError(f"G and H must have the same shape, got {G.shape} and {H.shape}")
     G, H = apply_valid(G, H, valid)
+    # Per-line quantities once; each band then only reduces its slice of them.
+    Gw = convert_form(f, G, form, work_form)
+    Hw = convert_form(f, H, form, work_form)
+    lines = {
+        "ratio": _finite(_ratio(G, H)),
+        "mag_g": np.abs(G),
+        "mag_h": np.abs(H),
+        "diff2": np.abs(Gw - Hw) ** 2,
+        "power": np.abs(Gw) ** 2,
+    }
     out: dict[str, np.ndarray] = {}
     with warnings.catch_warnings():
         # A band with no valid line yields NaN indicators, which is the honest answer.
         warnings.simplefilter("ignore", RuntimeWarning)
         for name, band in bands.items():
-            _band_indicators(f, G, H, name, band, form, work_form, out)
+            _band_indicators(f, lines, name, band, out)
     if G.ndim == 1:
         return {k: float(v) for k, v in out.items()}
     return out
 
 
-def _band_indicators(f, G, H, name, band, form, work_form, out) -> None:
+def _band_indicators(f, lines, name, band, out) -> None:
     """Add every indicator of one band to ``out``."""
-    db = ratio_db(f, G, H, band)
-    region = half_power_band(f, G, band)
-    sg = shape_moments(f, G, region=region)
-    sh = shape_moments(f, H, region=region)
+    m = band_mask(f, band)
+    ratio = lines["ratio"][..., m]
+    db = _db_of_ratio(ratio)
+    region = half_power_band(f, lines["mag_g"], band)
+    sg = shape_moments(f, lines["mag_g"], region=region)
+    sh = shape_moments(f, lines["mag_h"], region=region)
     values = {
-        "rms_ratio": rms_ratio(f, G, H, band),
+        "rms_ratio": _rms_of_ratio(ratio),
         "ratio_db_max": db.max,
         "ratio_db_min": db.min,
         "ratio_db_span": db.span,
-        "peak_ratio": peak_ratio(f, G, H, band),
-        "npr": npr(f, G, H, band, form=form, work_form=work_form),
+        "peak_ratio": _peak_of_mags(lines["mag_g"][..., m], lines["mag_h"][..., m]),
+        "npr": _npr_of(lines["diff2"][..., m], lines["power"][..., m]),
         "skewness_g": sg.skewness,
         "kurtosis_g": sg.kurtosis,
         "skewness_h": sh.skewness,
