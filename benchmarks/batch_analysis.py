@@ -5,8 +5,8 @@ same outputs per channel: FRF, coherence, HTF and every indicator on the plan's 
 loop does it as a straightforward port of the thesis's MATLAB would (its ``spectrum`` call
 gives Pxx, Pyy, Pxy, H1 and coherence): scipy.signal.csd and welch per channel, the
 Appendix B transform (method="kao") and the indicators, one channel at a time. The batched
-path is jointscope.analysis.analyze_arrays on all records at once (in chunks of 250 to
-bound memory).
+path is one call of jointscope.analysis.analyze_arrays on all records (which works through
+them in cache-sized chunks).
 
 Run:  OMP_NUM_THREADS=1 taskset -c 0 python benchmarks/batch_analysis.py [--records 1000]
       [--repeat 3] [--json]
@@ -65,12 +65,8 @@ def per_record_loop(xs, ys, fs, plan):
     return out
 
 
-def batched(xs, ys, fs, plan, chunk=250):
-    out = []
-    for i in range(0, xs.shape[0], chunk):
-        res = analyze_arrays(xs[i : i + chunk, None, :], ys[i : i + chunk], fs, plan)
-        out.append(res.indicators["rms_ratio:0-30"])
-    return np.concatenate(out)
+def batched(xs, ys, fs, plan):
+    return analyze_arrays(xs[:, None, :], ys, fs, plan).indicators["rms_ratio:0-30"]
 
 
 def main() -> None:

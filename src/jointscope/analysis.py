@@ -48,6 +48,11 @@ class BatchResult:
     n_filled: np.ndarray
 
 
+#: Working-set budget of one chunk's block spectra [bytes]: small enough to stay in cache,
+#: which makes a fleet-sized batch about 1.6× faster than one huge array (benchmarks/).
+CHUNK_BYTES = 4 * 2**20
+
+
 def analyze_arrays(
     x: np.ndarray,
     y: np.ndarray,
@@ -55,6 +60,7 @@ def analyze_arrays(
     plan: TestPlan | None = None,
     *,
     form: str = "inertance",
+    chunk_bytes: int = CHUNK_BYTES,
 ) -> BatchResult:
     """FRF, HTF and indicators of responses ``y`` to excitation ``x``.
 
@@ -71,8 +77,44 @@ def analyze_arrays(
         Block plan, Hilbert method and bands (default: the thesis's).
     form : str
         FRF form of every response (inertance for accelerometers).
+    chunk_bytes : int
+        Records are processed in chunks along the first axis whose block spectra fit this
+        budget; the result is the same as in one piece.
     """
     plan = plan or TestPlan()
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    lead = np.broadcast_shapes(x.shape[:-1], y.shape[:-1])
+    if lead:
+        per_item = 16 * (plan.frf.nperseg // 2 + 1) * max(1, int(np.prod(lead[1:])))
+        per_item *= plan.frf.n_blocks or max(1, y.shape[-1] // plan.frf.nperseg)
+        chunk = max(1, chunk_bytes // per_item)
+        if chunk < lead[0]:
+            parts = []
+            for i in range(0, lead[0], chunk):
+                xi = x[i : i + chunk] if x.ndim == len(lead) + 1 and x.shape[0] > 1 else x
+                yi = y[i : i + chunk] if y.ndim == len(lead) + 1 and y.shape[0] > 1 else y
+                parts.append(_analyze_chunk(xi, yi, sample_rate, plan, form))
+            return _concatenate(parts)
+    return _analyze_chunk(x, y, sample_rate, plan, form)
+
+
+def _concatenate(parts: list[BatchResult]) -> BatchResult:
+    first = parts[0]
+    frf = FRF(first.frf.f, np.concatenate([p.frf.values for p in parts]),
+              np.concatenate([p.frf.coherence for p in parts]), first.frf.form,
+              first.frf.estimator, first.frf.n_blocks)
+    return BatchResult(
+        frf=frf,
+        htf=np.concatenate([p.htf for p in parts]),
+        indicators={k: np.concatenate([p.indicators[k] for p in parts])
+                    for k in first.indicators},
+        bands=first.bands,
+        n_filled=np.concatenate([p.n_filled for p in parts]),
+    )
+
+
+def _analyze_chunk(x, y, sample_rate, plan, form) -> BatchResult:
     fr = plan.frf
     frf = estimate_frf(x, y, sample_rate, nperseg=fr.nperseg, overlap=fr.overlap,
                        n_blocks=fr.n_blocks, discard=fr.discard, window=fr.window,

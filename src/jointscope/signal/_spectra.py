@@ -154,8 +154,10 @@ def get_window(window: str | np.ndarray, nperseg: int) -> np.ndarray:
 
 def _power(X: np.ndarray) -> np.ndarray:
     """Σ over blocks of |X|², shape (..., n_freq)."""
-    return np.einsum("...bk,...bk->...k", X.real, X.real) + np.einsum(
-        "...bk,...bk->...k", X.imag, X.imag)
+    # On the interleaved (re, im) float view: one contiguous pass instead of two strided.
+    v = np.ascontiguousarray(X).view(np.float64)
+    s = np.einsum("...bk,...bk->...k", v, v)
+    return s[..., 0::2] + s[..., 1::2]
 
 
 @dataclass(frozen=True)

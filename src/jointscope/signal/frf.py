@@ -196,8 +196,8 @@ def estimate_frf(
         values = spec.pxy / spec.pxx if estimator == "H1" else spec.pyy / np.conj(spec.pxy)
         coherence = np.abs(spec.pxy) ** 2 / (spec.pxx * spec.pyy)
     # Lines the excitation never reached (or a dead channel) have no FRF: 0 and γ² = 0.
-    bad = ~np.isfinite(values)
-    values = np.where(bad, 0.0, values).astype(np.complex128)
-    coherence = np.where(np.isfinite(coherence), np.clip(coherence, 0.0, 1.0), 0.0)
+    values[~np.isfinite(values)] = 0.0
+    coherence[~np.isfinite(coherence)] = 0.0
+    np.clip(coherence, 0.0, 1.0, out=coherence)
     return FRF(spec.f, values, coherence, form=form, estimator=estimator,
                n_blocks=layout.n_blocks)

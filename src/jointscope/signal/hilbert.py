@@ -120,18 +120,24 @@ def _to_work(f: np.ndarray, G: np.ndarray, form: str, work_form: str) -> np.ndar
 # weights, which are computed once per grid and cached.
 
 
+@lru_cache(maxsize=64)
+def _tail_fit_operator(f_top: tuple[float, ...], terms: int) -> np.ndarray:
+    """Least-squares operator (terms, n_fit) mapping the top lines to the a_p."""
+    s = 2j * np.pi * np.asarray(f_top)
+    A = np.stack([s ** (-p) for p in range(terms)], axis=-1)  # (n_fit, terms)
+    scale = np.linalg.norm(A, axis=0)  # column scaling for conditioning
+    op = np.linalg.pinv(A / scale) / scale[:, None]
+    op.setflags(write=False)
+    return op
+
+
 def _fit_tail(f: np.ndarray, G: np.ndarray, terms: int, fraction: float) -> np.ndarray:
     """Least-squares coefficients a_p of G ≈ Σ a_p s^{-p} over the top lines; (..., terms)."""
     n = f.size
     n_fit = max(round(fraction * n), 2 * terms, 3)
     n_fit = min(n_fit, n - 1)
-    s = 2j * np.pi * f[n - n_fit :]
-    A = np.stack([s ** (-p) for p in range(terms)], axis=-1)  # (n_fit, terms)
-    # Scale columns for conditioning; solve for every batch member at once.
-    scale = np.linalg.norm(A, axis=0)
-    pinv = np.linalg.pinv(A / scale)  # (terms, n_fit)
-    coef = np.einsum("pk,...k->...p", pinv, G[..., n - n_fit :]) / scale
-    return coef
+    op = _tail_fit_operator(tuple(f[n - n_fit :].tolist()), terms)
+    return np.einsum("pk,...k->...p", op, G[..., n - n_fit :])
 
 
 def _odd_tail_sums_first(n: int, shift: float) -> tuple[np.ndarray, np.ndarray]:

@@ -177,7 +177,7 @@ def shape_moments(
     # Work on the span of lines any batch member's region covers, not the whole axis.
     cols = np.flatnonzero(region.reshape(-1, f.size).any(axis=0))
     if cols.size == 0:
-        nan = np.full(region.shape[:-1], np.nan)
+        nan = np.full(np.broadcast_shapes(region.shape, np.shape(X))[:-1], np.nan)
         return ShapeMoments(skewness=nan, kurtosis=nan.copy())
     sl = slice(cols[0], cols[-1] + 1)
     region, fr = region[..., sl], f[sl]
@@ -271,8 +271,10 @@ def _band_indicators(f, lines, name, band, out) -> None:
     ratio = lines["ratio"][..., m]
     db = _db_of_ratio(ratio)
     region = half_power_band(f, lines["mag_g"], band)
-    sg = shape_moments(f, lines["mag_g"], region=region)
-    sh = shape_moments(f, lines["mag_h"], region=region)
+    # G's and H's peaks over the same region, in one call.
+    both = shape_moments(f, np.stack([lines["mag_g"], lines["mag_h"]]), region=region)
+    sg = ShapeMoments(both.skewness[0], both.kurtosis[0])
+    sh = ShapeMoments(both.skewness[1], both.kurtosis[1])
     values = {
         "rms_ratio": _rms_of_ratio(ratio),
         "ratio_db_max": db.max,
