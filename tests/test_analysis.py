@@ -48,6 +48,11 @@ def test_batched_core_equals_per_record():
     y = np.stack([r.data[1:] for r in recs])
     batch = analyze_arrays(x, y, 125.0, TestPlan())
     assert batch.frf.values.shape == (3, 3, 247)  # lines 0..60 Hz, the sweep's top
+    chunked = analyze_arrays(x, y, 125.0, TestPlan(), chunk_bytes=1)  # one record a chunk
+    np.testing.assert_array_equal(chunked.frf.values, batch.frf.values)
+    np.testing.assert_array_equal(chunked.htf, batch.htf)
+    for key, value in batch.indicators.items():
+        np.testing.assert_array_equal(chunked.indicators[key], value)
     single = analyze(recs[1]).channels["B"]
     np.testing.assert_allclose(batch.frf.values[1, 1], single.frf.values, rtol=1e-12)
     assert batch.indicators["rms_ratio:full"][1, 1] == pytest.approx(

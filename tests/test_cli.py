@@ -58,6 +58,9 @@ def test_analyze_real_table(shared_data):
         (["analyze", "{native}", "--set", "frf.n_blocks=40"], "needs"),
         (["analyze", "{garbage}"], "cannot tell the format"),
         (["analyze", "{fake_h5}"], "not a readable HDF5"),
+        (["analyze", "{nan_table}", "--sample-rate", "100"], "NaN/Inf"),
+        (["analyze", "{flat_table}", "--sample-rate", "100"], "constant"),
+        (["analyze", "{native}", "--sample-rate", "100"], "plain tables only"),
     ],
 )
 def test_bad_input_one_line_exit_2(tmp_path, native_file, args, match):
@@ -67,8 +70,13 @@ def test_bad_input_one_line_exit_2(tmp_path, native_file, args, match):
     garbage.write_bytes(bytes(range(256)))
     fake = tmp_path / "fake.h5"
     fake.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\x00" * 40)
-    args = [a.format(table=table, native=native_file, garbage=garbage, fake_h5=fake)
-            for a in args]
+    nan_table = tmp_path / "nan.csv"
+    nan_table.write_text("u,y\n" + "".join(f"{i % 7},{'nan' if i == 5 else i}\n"
+                                          for i in range(600)))
+    flat_table = tmp_path / "flat.csv"
+    flat_table.write_text("u,y\n" + "".join(f"1.0,{i % 5}\n" for i in range(600)))
+    args = [a.format(table=table, native=native_file, garbage=garbage, fake_h5=fake,
+                     nan_table=nan_table, flat_table=flat_table) for a in args]
     res = run(*args)
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
