@@ -65,6 +65,24 @@ def per_record_loop(xs, ys, fs, plan):
     return out
 
 
+def literal_loop(xs, ys, fs, plan):
+    """The issue's wording: scipy.signal.csd per channel, then the Appendix B transform
+    (H1 = Pxy/Pxx, no coherence, no indicators) — less output than the batched path."""
+    fr = plan.frf
+    start, stop = fr.discard, plan.samples_needed
+    kw = {"fs": fs, "nperseg": fr.nperseg, "noverlap": fr.noverlap}
+    out = []
+    for r in range(xs.shape[0]):
+        x = xs[r, start:stop]
+        _, pxx = sp_signal.welch(x, **kw)
+        for c in range(ys.shape[1]):
+            f, pxy = sp_signal.csd(x, ys[r, c, start:stop], **kw)
+            G = pxy / pxx
+            G[0] = 0.0
+            out.append(hilbert_frf(f, G, method="kao"))
+    return out
+
+
 def batched(xs, ys, fs, plan):
     return analyze_arrays(xs[:, None, :], ys, fs, plan).indicators["rms_ratio:0-30"]
 
@@ -80,7 +98,7 @@ def main() -> None:
     batched(xs[:4], ys[:4], fs, plan)  # warm caches (kernel FFTs, tail weights)
     per_record_loop(xs[:2], ys[:2], fs, plan)
     # Interleaved repeats, minimum of each: robust against other load on the machine.
-    t_batch = t_loop = np.inf
+    t_batch = t_loop = t_literal = np.inf
     for _ in range(args.repeat):
         t0 = time.perf_counter()
         batched(xs, ys, fs, plan)
@@ -88,6 +106,9 @@ def main() -> None:
         t0 = time.perf_counter()
         per_record_loop(xs, ys, fs, plan)
         t_loop = min(t_loop, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        literal_loop(xs, ys, fs, plan)
+        t_literal = min(t_literal, time.perf_counter() - t0)
     result = {
         "records": args.records,
         "channels": ys.shape[1],
@@ -98,6 +119,9 @@ def main() -> None:
         "batched_records_per_s": round(args.records / t_batch, 1),
         "loop_records_per_s": round(args.records / t_loop, 1),
         "speedup": round(t_loop / t_batch, 1),
+        "literal_loop_s": round(t_literal, 3),
+        "literal_loop_records_per_s": round(args.records / t_literal, 1),
+        "speedup_vs_literal_loop": round(t_literal / t_batch, 1),
     }
     if args.json:
         print(json.dumps(result))
