@@ -93,7 +93,10 @@ def stick_slip_step(
 @njit(cache=True)
 def backlash_force(delta: float, rate: float, half_gap: float, k: float, c: float) -> float:
     """Transmitted force of a backlash: 0 inside the gap |δ| <= g, else k(δ ∓ g) + c·δ̇,
-    limited so that contact only pushes."""
+    limited so that contact only pushes. Without a gap (g = 0) the mesh is an ordinary
+    spring and damper, both ways."""
+    if half_gap == 0.0:
+        return k * delta + c * rate
     if delta > half_gap:
         return max(k * (delta - half_gap) + c * rate, 0.0)
     if delta < -half_gap:
