@@ -48,7 +48,7 @@ class Link:
     length: float  # [m]
     mass_per_length: float  # [kg/m]
     bending_stiffness: float  # EI [N·m²]
-    damping: float  # stiffness-proportional structural damping β [s]: C = β K
+    damping_ratio: float = 0.03  # structural, Rayleigh: ≈ this ratio from 5 to 50 Hz
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ class ShoulderDrive:
     command_gain: float = 0.5  # k_cmd: commanded speed per volt [(rad/s)/V]
     velocity_gain: float = 30.0  # K [N·m·s/rad]
     torque_limit: float = 60.0  # [N·m]
-    friction: Friction = field(default_factory=lambda: Friction(0.05, None, 0.01, 0.01))
+    friction: Friction = field(default_factory=lambda: Friction(0.02, None, 0.01, 0.01))
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ class ElbowDrive:
     housing_mass: float = 0.8  # at link 1's tip [kg]
     housing_inertia: float = 0.004  # [kg·m²]
     gear_ratio: float = 20.0  # N: θ_out = θm / N
-    backlash: float = 1e-4  # half-gap g at the output [rad]
+    backlash: float = 0.0  # half-gap g at the output [rad]; a healthy gear is engaged
     contact_stiffness: float = 2500.0  # [N·m/rad]
     contact_damping: float = 1.0  # [N·m·s/rad]
     gear_friction: Friction = field(default_factory=lambda: Friction(2e-4, None, 0.5, 2e-6))
@@ -114,8 +114,8 @@ class SensorChain:
 class ArmParams:
     """Everything physical about the rig. Defaults give resonances spread over 0–60 Hz."""
 
-    link1: Link = field(default_factory=lambda: Link(0.7, 2.0, 100.0, 2e-4))
-    link2: Link = field(default_factory=lambda: Link(0.6, 1.0, 20.0, 2e-4))
+    link1: Link = field(default_factory=lambda: Link(0.7, 2.0, 100.0, 0.03))
+    link2: Link = field(default_factory=lambda: Link(0.6, 1.0, 20.0, 0.03))
     payload: float = 0.2  # at link 2's tip [kg]
     shoulder: ShoulderDrive = field(default_factory=ShoulderDrive)
     elbow: ElbowDrive = field(default_factory=ElbowDrive)
@@ -127,30 +127,33 @@ class ArmParams:
     positions: tuple = (("link1", 0.1), ("link1", 0.65), ("link2", 0.05), ("link2", 0.6))
 
     def validate(self) -> None:
+        """Raise ConfigError "<dotted key>' <problem>" (the caller adds the opening quote and
+        its prefix) for an unphysical value."""
         for name in ("link1", "link2"):
             link = getattr(self, name)
             for key in ("length", "mass_per_length", "bending_stiffness"):
                 if not getattr(link, key) > 0:
-                    raise ConfigError(f"{name}.{key} must be positive")
-            if link.damping < 0:
-                raise ConfigError(f"{name}.damping must be >= 0")
+                    raise ConfigError(f"{name}.{key}' must be positive")
+            if not 0 <= link.damping_ratio < 1:
+                raise ConfigError(f"{name}.damping_ratio' must be in [0, 1)")
         if self.payload < 0:
-            raise ConfigError("payload must be >= 0")
+            raise ConfigError("payload' must be >= 0")
         if self.encoder_counts < 0:
-            raise ConfigError("encoder_counts must be >= 0")
+            raise ConfigError("encoder_counts' must be >= 0")
         e = self.elbow
         for key in ("inductance", "resistance", "torque_constant", "rotor_inertia",
                     "gear_ratio", "contact_stiffness", "hub_inertia", "housing_mass"):
             if not getattr(e, key) > 0:
-                raise ConfigError(f"elbow.{key} must be positive")
+                raise ConfigError(f"elbow.{key}' must be positive")
         if e.backlash < 0:
-            raise ConfigError("elbow.backlash must be >= 0")
+            raise ConfigError("elbow.backlash' must be >= 0")
         if not self.shoulder.inertia > 0:
-            raise ConfigError("shoulder.inertia must be positive")
+            raise ConfigError("shoulder.inertia' must be positive")
         for i, (link, x) in enumerate(self.positions):
             length = {"link1": self.link1.length, "link2": self.link2.length}.get(link)
             if length is None or not 0 <= x <= length:
-                raise ConfigError(f"sensor {SENSORS[i]}: position {x} m is not on {link}")
+                raise ConfigError(f"positions' entry {i} (sensor {SENSORS[i]}): {x} m is "
+                                  f"not on {link}")
 
 
 # --- assumed modes ------------------------------------------------------------------------
@@ -255,8 +258,11 @@ def build_model(params: ArmParams, posture_deg: float = 0.0) -> ArmModel:
     K[LINK1, LINK1] = l1.bending_stiffness * (d2_1 * w) @ d2_1.T
     K[LINK2, LINK2] = l2.bending_stiffness * (d2_2 * w2) @ d2_2.T
     C = np.zeros((N_DOF, N_DOF))
-    C[LINK1, LINK1] = l1.damping * K[LINK1, LINK1]
-    C[LINK2, LINK2] = l2.damping * K[LINK2, LINK2]
+    w_lo, w_hi = 2 * np.pi * 5.0, 2 * np.pi * 50.0
+    for link, block in ((l1, LINK1), (l2, LINK2)):
+        alpha = 2 * link.damping_ratio * w_lo * w_hi / (w_lo + w_hi)
+        beta = 2 * link.damping_ratio / (w_lo + w_hi)
+        C[block, block] = alpha * M[block, block] + beta * K[block, block]
 
     rows = []
     for link, pos in params.positions:

@@ -43,11 +43,11 @@ class Test:
 
     def __post_init__(self) -> None:
         if self.excited not in JOINTS:
-            raise ConfigError(f"excited joint must be one of {JOINTS}, got {self.excited!r}")
+            raise ConfigError(f"'excited' must be one of {JOINTS}, got {self.excited!r}")
         if not self.sample_rate > 0:
-            raise ConfigError("sample_rate must be positive")
+            raise ConfigError("'sample_rate' must be positive")
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
-            raise ConfigError("substeps must be a positive integer")
+            raise ConfigError("'substeps' must be a positive integer")
 
 
 def _butter_ss(cutoff: float):

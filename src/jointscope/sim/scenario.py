@@ -1,0 +1,317 @@
+"""Scenarios: a TOML description of one simulated test, and running it.
+
+```toml
+name = "elbow-friction-high"
+seed = 7                      # noise, scatter and jitter all derive from it
+
+[test]
+excited = "shoulder"          # or "elbow"
+posture = 0.0                 # elbow angle [deg]; 0 and ±30 as in the thesis
+substeps = 32                 # physics steps per control period
+
+[excitation]                  # the plan's sweep; amplitude defaults 0.5 V / 0.75 V
+amplitude = 0.5
+
+[faults]                      # added to the healthy robot
+shoulder_friction = 0.0       # Coulomb friction at the shoulder [N·m] (brake lever)
+elbow_friction = 0.0          # Coulomb friction across the elbow joint [N·m] (string wraps)
+elbow_backlash = 0.0          # half-gap added at the gear output [rad]
+
+[nuisance]                    # test-to-test variation
+parameter_scatter = 0.0       # relative σ of stiffnesses, masses, damping, payload
+sensor_noise = 2e-3           # RMS noise at the A/D [V]
+amplitude_jitter = 0.0        # relative σ of the sweep amplitude
+
+[plan]                        # test plan keys (sample rate, record length, sweep)
+n_samples = 4250
+
+[robot]                       # any physical parameter, by its dotted name
+"link1.bending_stiffness" = 100.0
+"elbow.gear_ratio" = 20.0
+```
+
+Unknown keys, unphysical values and unstable controller gains are :class:`ConfigError`s that
+name the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from jointscope.errors import ConfigError
+from jointscope.plan import TestPlan
+from jointscope.recording import Recording
+from jointscope.signal import sweep
+from jointscope.sim.arm import ArmParams
+from jointscope.sim.twin import Test, check_stability, run_test, to_recording
+
+DEFAULT_AMPLITUDE = {"shoulder": 0.5, "elbow": 0.75}  # thesis §4.4 [V]
+
+
+@dataclass(frozen=True)
+class Faults:
+    shoulder_friction: float = 0.0
+    elbow_friction: float = 0.0
+    elbow_backlash: float = 0.0
+
+
+@dataclass(frozen=True)
+class Nuisance:
+    parameter_scatter: float = 0.0
+    sensor_noise: float = 2e-3
+    amplitude_jitter: float = 0.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One simulated test: robot, test configuration, excitation, faults, variation, seed."""
+
+    name: str = "healthy"
+    seed: int = 0
+    test: Test = field(default_factory=Test)
+    amplitude: float | None = None
+    faults: Faults = field(default_factory=Faults)
+    nuisance: Nuisance = field(default_factory=Nuisance)
+    plan: TestPlan = field(default_factory=TestPlan)
+    robot: ArmParams = field(default_factory=ArmParams)
+
+    def __post_init__(self) -> None:
+        for key in ("shoulder_friction", "elbow_friction", "elbow_backlash"):
+            if getattr(self.faults, key) < 0:
+                raise ConfigError(f"scenario key 'faults.{key}' must be >= 0")
+        for key in ("parameter_scatter", "sensor_noise", "amplitude_jitter"):
+            if getattr(self.nuisance, key) < 0:
+                raise ConfigError(f"scenario key 'nuisance.{key}' must be >= 0")
+        if self.nuisance.parameter_scatter >= 0.3:
+            raise ConfigError("scenario key 'nuisance.parameter_scatter' must be below 0.3")
+        if self.amplitude is not None and not self.amplitude > 0:
+            raise ConfigError("scenario key 'excitation.amplitude' must be positive")
+        if self.plan.sample_rate != self.test.sample_rate:
+            object.__setattr__(self, "test",
+                               dataclasses.replace(self.test, sample_rate=self.plan.sample_rate))
+
+    @property
+    def excitation_amplitude(self) -> float:
+        return DEFAULT_AMPLITUDE[self.test.excited] if self.amplitude is None else self.amplitude
+
+    # -- loading ---------------------------------------------------------------------------
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
+        data = dict(data)
+        kwargs: dict[str, Any] = {}
+        for key, value in data.items():
+            if key in ("name", "seed"):
+                kwargs[key] = value
+            elif key == "test":
+                kwargs["test"] = _build(Test, _table(value, key), key)
+            elif key == "excitation":
+                table = _table(value, key)
+                for sub in table:
+                    if sub != "amplitude":
+                        raise ConfigError(f"unknown scenario key 'excitation.{sub}' (sweep "
+                                          "shape keys belong in [plan.excitation])")
+                kwargs["amplitude"] = table.get("amplitude")
+            elif key == "faults":
+                kwargs["faults"] = _build(Faults, _table(value, key), key)
+            elif key == "nuisance":
+                kwargs["nuisance"] = _build(Nuisance, _table(value, key), key)
+            elif key == "plan":
+                try:
+                    kwargs["plan"] = TestPlan.from_dict(_table(value, key))
+                except ConfigError as exc:
+                    raise ConfigError(f"scenario [plan]: {exc}") from None
+            elif key == "robot":
+                kwargs["robot"] = robot_with(ArmParams(), _table(value, key))
+            else:
+                raise ConfigError(f"unknown scenario key {key!r}")
+        if not isinstance(kwargs.get("seed", 0), int):
+            raise ConfigError("scenario key 'seed' must be an integer")
+        try:
+            scenario = cls(**kwargs)
+        except TypeError as exc:
+            raise ConfigError(f"bad scenario: {exc}") from None
+        _validate_robot(scenario.robot)
+        return scenario
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Scenario:
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError(f"scenario file not found: {path}") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+        try:
+            return cls.from_dict(data)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A copy with dotted keys replaced: ``{"faults.elbow_friction": 0.2, "seed": 3}``."""
+        s = self
+        for dotted, value in overrides.items():
+            head, _, rest = dotted.partition(".")
+            if head in ("name", "seed") and not rest:
+                s = dataclasses.replace(s, **{head: value})
+            elif head == "excitation" and rest == "amplitude":
+                s = dataclasses.replace(s, amplitude=value)
+            elif head in ("test", "faults", "nuisance") and rest:
+                sub = getattr(s, head)
+                if rest not in {f.name for f in dataclasses.fields(sub)}:
+                    raise ConfigError(f"unknown scenario key {dotted!r}")
+                s = dataclasses.replace(s, **{head: _build(type(sub), {
+                    **dataclasses.asdict(sub), rest: value}, head)})
+            elif head == "plan" and rest:
+                s = dataclasses.replace(s, plan=s.plan.with_overrides({rest: value}))
+            elif head == "robot" and rest:
+                s = dataclasses.replace(s, robot=robot_with(s.robot, {rest: value}))
+            else:
+                raise ConfigError(f"unknown scenario key {dotted!r}")
+        _validate_robot(s.robot)
+        return s
+
+    # -- running ---------------------------------------------------------------------------
+
+    def realise(self, rng: np.random.Generator) -> ArmParams:
+        """The robot of this test: healthy parameters with scatter drawn, faults added."""
+        r = self.robot
+        sigma = self.nuisance.parameter_scatter
+
+        def scatter(x: float) -> float:
+            return float(x * (1 + sigma * rng.standard_normal())) if sigma else x
+
+        link1 = dataclasses.replace(r.link1, bending_stiffness=scatter(r.link1.bending_stiffness),
+                                    damping_ratio=scatter(r.link1.damping_ratio))
+        link2 = dataclasses.replace(r.link2, bending_stiffness=scatter(r.link2.bending_stiffness),
+                                    damping_ratio=scatter(r.link2.damping_ratio))
+        f = self.faults
+        sh_fr = r.shoulder.friction
+        el = r.elbow
+        joint = el.joint_friction
+        shoulder = dataclasses.replace(r.shoulder, friction=dataclasses.replace(
+            sh_fr, coulomb=sh_fr.coulomb + f.shoulder_friction,
+            static=None if sh_fr.static is None else sh_fr.static + f.shoulder_friction))
+        elbow = dataclasses.replace(
+            el,
+            contact_stiffness=scatter(el.contact_stiffness),
+            backlash=el.backlash + f.elbow_backlash,
+            joint_friction=dataclasses.replace(
+                joint, coulomb=joint.coulomb + f.elbow_friction,
+                static=None if joint.static is None else joint.static + f.elbow_friction),
+        )
+        sensors = dataclasses.replace(r.sensors, noise=self.nuisance.sensor_noise)
+        return dataclasses.replace(r, link1=link1, link2=link2, payload=scatter(r.payload),
+                                   shoulder=shoulder, elbow=elbow, sensors=sensors)
+
+    def command(self, rng: np.random.Generator) -> np.ndarray:
+        """The excitation the controller plays: the plan's sweep, amplitude jittered."""
+        ex = self.plan.excitation
+        fs = self.plan.sample_rate
+        amp = self.excitation_amplitude
+        if self.nuisance.amplitude_jitter:
+            amp *= 1 + self.nuisance.amplitude_jitter * rng.standard_normal()
+        return sweep(fs, ex.duration, f_low=ex.f_low, f_high=ex.f_high, amplitude=amp,
+                     mode=ex.mode, cycles=self.plan.n_samples / fs / ex.duration)
+
+    def simulate(self, repeat_index: int = 0) -> Recording:
+        """Run the test (seed + repeat_index) and return its Recording."""
+        seed = self.seed + repeat_index
+        rng = np.random.default_rng(seed)
+        params = self.realise(rng)
+        check_stability(params, self.test)
+        command = self.command(rng)
+        raw = run_test(params, self.test, command)
+        meta = {
+            "scenario": self.name,
+            "seed": seed,
+            "faults": dataclasses.asdict(self.faults),
+            "nuisance": dataclasses.asdict(self.nuisance),
+            "robot": "twin-2link",
+        }
+        return to_recording(params, self.test, raw, rng, meta)
+
+
+def _validate_robot(robot: ArmParams) -> None:
+    try:
+        robot.validate()
+    except ConfigError as exc:
+        raise ConfigError(f"scenario key 'robot.{exc}") from None
+
+
+def _table(value: Any, key: str) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"scenario key {key!r} must be a table")
+    return value
+
+
+def _build(cls: type, values: Mapping[str, Any], section: str):
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in values:
+        if key not in names:
+            raise ConfigError(f"unknown scenario key '{section}.{key}'")
+    try:
+        obj = cls(**values)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"scenario [{section}]: {exc}") from None
+    for f in dataclasses.fields(cls):
+        v = getattr(obj, f.name)
+        if isinstance(v, float | int) and not isinstance(v, bool) and not np.isfinite(v):
+            raise ConfigError(f"scenario key '{section}.{f.name}' must be finite")
+    return obj
+
+
+def robot_with(base: ArmParams, values: Mapping[str, Any], prefix: str = "robot") -> ArmParams:
+    """Replace robot parameters given by dotted names (or nested tables)."""
+    flat: dict[str, Any] = {}
+
+    def walk(node: Mapping[str, Any], path: str) -> None:
+        for k, v in node.items():
+            p = f"{path}.{k}" if path else k
+            if isinstance(v, Mapping):
+                walk(v, p)
+            else:
+                flat[p] = v
+
+    walk(values, "")
+    obj: Any = base
+    for dotted, value in flat.items():
+        obj = _replace_path(obj, dotted.split("."), value, f"{prefix}.{dotted}")
+    return obj
+
+
+def _replace_path(obj: Any, parts: list[str], value: Any, full: str) -> Any:
+    if not dataclasses.is_dataclass(obj):
+        raise ConfigError(f"unknown scenario key {full!r}")
+    names = {f.name for f in dataclasses.fields(obj)}
+    head = parts[0]
+    if head not in names:
+        raise ConfigError(f"unknown scenario key {full!r}")
+    current = getattr(obj, head)
+    if len(parts) == 1:
+        if dataclasses.is_dataclass(current):
+            raise ConfigError(f"scenario key {full!r} is a table, not a value")
+        if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if type(current) is not type(value) and not (current is None or value is None):
+            if not (isinstance(current, tuple) and isinstance(value, list)):
+                raise ConfigError(f"scenario key {full!r} must be {type(current).__name__}, "
+                                  f"got {value!r}")
+            value = tuple(tuple(v) for v in value)
+        if isinstance(value, float) and not np.isfinite(value):
+            raise ConfigError(f"scenario key {full!r} must be finite")
+        new = value
+    else:
+        new = _replace_path(current, parts[1:], value, full)
+    try:
+        return dataclasses.replace(obj, **{head: new})
+    except ConfigError as exc:
+        raise ConfigError(f"scenario key {full!r}: {exc}") from None
