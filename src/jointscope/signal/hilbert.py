@@ -101,12 +101,11 @@ def _to_work(f: np.ndarray, G: np.ndarray, form: str, work_form: str) -> np.ndar
         raise SignalError(f"work_form must be one of {tuple(WORK_FORMS)}, got {work_form!r}")
     W = convert_form(f, G, form, work_form)
     if f[0] == 0:
-        if work_form == "inertance":
-            # A free structure's inertance is finite and real at DC; the measured DC line
-            # (mean-removed blocks) is not, so continue line 1 there.
-            W[..., 0] = W[..., 1].real
-        else:
-            W[..., 0] = 0.0  # mobility and receptance vanish at DC (0/0 after a division)
+        # The DC line of the work form is 0/0 after a division, and the measured DC line
+        # (mean-removed blocks) carries nothing. It is real; continue line 1 there: 0 for a
+        # grounded structure's mobility, finite for a free one or a velocity-commanded
+        # joint (acceleration over velocity command ∝ f at low frequency).
+        W[..., 0] = W[..., 1].real
     return W
 
 
@@ -527,9 +526,6 @@ def hilbert_frf(
         raise SignalError(f"bad option for method {method!r}: {exc}") from None
 
 
-_LOW_ORDER = {"receptance": 0, "mobility": 1, "inertance": 2}
-
-
 def fill_low_frequency(
     f: np.ndarray,
     G: np.ndarray,
@@ -537,17 +533,18 @@ def fill_low_frequency(
     *,
     min_coherence: float = 0.5,
     form: str = "inertance",
-    n_fit: int = 3,
+    n_fit: int = 4,
     max_fraction: float = 0.1,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Replace the unexcited lowest lines of a measured FRF by its stiffness line.
+    """Replace the unexcited lowest lines of a measured FRF by its low-frequency asymptote.
 
     A sweep that starts at 0 Hz barely excites the first few lines, and dividing an
     inertance by j2πf to get mobility magnifies their errors until the Hilbert transform,
     whose kernel reaches across the band, is spoiled everywhere. The leading lines (above
-    f = 0) whose coherence is below ``min_coherence`` are replaced by the low-frequency
-    asymptote of a grounded structure, G ≈ c·(j2πf)^k (k = 2 inertance, 1 mobility,
-    0 receptance), with c fitted by least squares on the next ``n_fit`` lines.
+    f = 0) whose coherence is below ``min_coherence`` are replaced by G ≈ c·(j2πf)^k fitted
+    on the next ``n_fit`` lines, the power k ∈ {0, 1, 2} taken from the slope of log|G|
+    there: 2 for a grounded structure's inertance, 1 for acceleration over a velocity
+    command or a free structure's mobility, 0 for a free structure's inertance.
 
     Parameters
     ----------
@@ -557,6 +554,7 @@ def fill_low_frequency(
     min_coherence : float
         Threshold; 0 disables the fill.
     form : str
+        Unused (kept for symmetry with the other functions); the power is measured.
     n_fit : int
     max_fraction : float
         At most this fraction of the lines is filled; a channel that is poor beyond it is
@@ -578,14 +576,23 @@ def fill_low_frequency(
     # First good line after the leading bad run (n if there is none).
     first = np.where(good.any(axis=-1), np.argmax(good, axis=-1), n - start) + start
     first = np.minimum(first, max(start, int(max_fraction * n)))
+    first = np.minimum(first, n - n_fit)
     idx = first[..., None] + np.arange(n_fit)
-    basis = (2j * np.pi * f) ** _LOW_ORDER[form]
-    b = basis[idx]
+    fit_f = f[idx]
     g = np.take_along_axis(G, idx, axis=-1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        c = np.sum(np.conj(b) * g, axis=-1) / np.sum(np.abs(b) ** 2, axis=-1)
+        lf = np.log(fit_f)
+        lg = np.log(np.abs(g))
+        lfc = lf - lf.mean(axis=-1, keepdims=True)
+        slope = np.sum(lfc * (lg - lg.mean(axis=-1, keepdims=True)), axis=-1) / np.sum(
+            lfc**2, axis=-1)
+    power = np.clip(np.round(np.where(np.isfinite(slope), slope, 2.0)), 0, 2)
+    basis_fit = (2j * np.pi * fit_f) ** power[..., None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.sum(np.conj(basis_fit) * g, axis=-1) / np.sum(np.abs(basis_fit) ** 2, axis=-1)
     c = np.where(np.isfinite(c), c, 0.0)
     lines = np.arange(n)
     fill = (lines >= start) & (lines < first[..., None])
+    basis = (2j * np.pi * f) ** power[..., None]
     G = np.where(fill, c[..., None] * basis, G)
     return G, first - start
