@@ -34,7 +34,7 @@ N_PAR = 15
 
 
 @njit(cache=True)
-def _friction_step(x_free, Gf, n, dofs, fric, v_prev, phi, stick, x_new):
+def _friction_step(x_free, Gf, n, dofs, fric, x_prev, v_prev, phi, stick, x_new):
     """Friction inputs for one step. ``Gf`` (n_x, n_f): Γ's columns of the friction joints;
     the nonlinear friction input of joint j is φ_j = F_j + b_j v_j (the viscous part b is
     in the linear dynamics). Writes φ and the state after the step."""
@@ -101,6 +101,8 @@ def _friction_step(x_free, Gf, n, dofs, fric, v_prev, phi, stick, x_new):
     for j in range(n_f):
         if stick[j]:
             x_new[n + dofs[j]] = 0.0  # exactly, not to round-off
+            if v_prev[dofs[j]] == 0.0:
+                x_new[dofs[j]] = x_prev[dofs[j]]  # stuck through the whole step: no motion
 
 
 @njit(cache=True)
@@ -180,6 +182,6 @@ def run(
                 for j in range(n_x):
                     acc += Phi[i, j] * x[j]
                 x_free[i] = acc
-            _friction_step(x_free, Gf, n, fric_dofs, fric, v_prev, phi, stick, x_new)
+            _friction_step(x_free, Gf, n, fric_dofs, fric, x, v_prev, phi, stick, x_new)
             for i in range(n_x):
                 x[i] = x_new[i]

@@ -36,6 +36,8 @@ JOINTS = ("shoulder", "elbow")
 class Test:
     """What one excitation test does: which joint, how fast the physics runs."""
 
+    __test__ = False  # not a pytest test class
+
     excited: str = "shoulder"
     posture: float = 0.0  # elbow angle φ0 [deg]
     sample_rate: float = 125.0  # control and sampling rate [Hz]
