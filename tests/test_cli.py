@@ -82,3 +82,43 @@ def test_bad_input_one_line_exit_2(tmp_path, native_file, args, match):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), res.stderr
     assert match in lines[0]
+
+
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
+
+
+def test_simulate_repeat_and_analyze(tmp_path):
+    out = tmp_path / "t.h5"
+    res = run("simulate", str(EXAMPLES / "healthy.toml"), "-o", str(out), "--repeat", "2",
+              "--set", "seed=5", "--json")
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert [r["seed"] for r in data["recordings"]] == [5, 6]
+    first = tmp_path / "t_000.h5"
+    assert first.exists() and (tmp_path / "t_001.h5").exists()
+    rec = io.read(first)
+    assert rec.names[:5] == ["u", "A", "B", "C", "D"] and rec.metadata["seed"] == 5
+    res = run("analyze", str(first), "--json")
+    assert res.returncode == 0 and set(json.loads(res.stdout)["channels"]) == set("ABCD")
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["--set", "faults.bogus=1"], "faults.bogus"),
+        (["--set", "robot.elbow_pid.kp=1e6"], "unstable"),
+        (["--set", "robot.link1.length=-1"], "robot.link1.length"),
+    ],
+)
+def test_simulate_bad_scenarios_exit_2(tmp_path, args, match):
+    res = run("simulate", str(EXAMPLES / "healthy.toml"), "-o", str(tmp_path / "x.h5"), *args)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and match in lines[0], res.stderr
+
+
+def test_examples_are_valid():
+    from jointscope.sim.scenario import Scenario
+
+    for path in sorted(EXAMPLES.glob("*.toml")):
+        Scenario.from_toml(path)

@@ -28,7 +28,8 @@ app = typer.Typer(
         "backlash.\n\nExamples:\n\n"
         "  jointscope demo\n\n"
         "  jointscope analyze test.h5 --json\n\n"
-        "  jointscope analyze arm.dat --sample-rate 125 --set frf.nperseg=256"
+        "  jointscope analyze arm.dat --sample-rate 125 --set frf.nperseg=256\n\n"
+        "  jointscope simulate examples/healthy.toml -o test.h5 --repeat 5"
     ),
     no_args_is_help=True,
     add_completion=False,
@@ -180,26 +181,80 @@ def analyze(
 
 @app.command()
 @friendly_errors
+def simulate(
+    scenario_file: Annotated[Path, typer.Argument(help="Scenario TOML (see examples/).")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Recording to write (.h5).")],
+    overrides: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Override a scenario key, e.g. --set faults.elbow_friction=0.5"),
+    ] = None,
+    repeat: Annotated[
+        int, typer.Option("--repeat", min=1, help="Write N recordings with successive seeds.")
+    ] = 1,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+) -> None:
+    """Simulate excitation tests on the digital twin of the two-link arm.
+
+    Writes one native recording, or with --repeat N the files NAME_000.h5 … NAME_{N-1}.h5
+    with seeds seed, seed+1, …. Example:
+
+      jointscope simulate examples/elbow_friction.toml -o worn.h5 --set seed=3 --repeat 10
+    """
+    from rich.progress import Progress
+
+    from jointscope import io
+    from jointscope.sim.scenario import Scenario
+
+    scenario = Scenario.from_toml(scenario_file)
+    changes = parse_overrides(overrides)
+    if changes:
+        scenario = scenario.with_overrides(changes)
+    if output.suffix.lower() not in (".h5", ".hdf5", ".jsr"):
+        raise ConfigError(f"output must be a native recording (.h5), got {output.name}")
+    paths = [output] if repeat == 1 else [
+        output.with_name(f"{output.stem}_{i:03d}{output.suffix}") for i in range(repeat)]
+    written = []
+    with Progress(console=err, transient=True, disable=json_out or repeat == 1) as progress:
+        task = progress.add_task("simulating", total=repeat)
+        for i, path in enumerate(paths):
+            recording = scenario.simulate(repeat_index=i)
+            io.write(recording, path)
+            written.append({"path": str(path), "seed": recording.metadata["seed"]})
+            progress.advance(task)
+    if json_out:
+        out.print_json(json.dumps({"scenario": scenario.name, "recordings": written}))
+    else:
+        what = paths[0] if repeat == 1 else f"{paths[0]} … {paths[-1]}"
+        out.print(f"{scenario.name}: {repeat} test(s) of {scenario.test.excited} excitation "
+                  f"written to {what}")
+
+
+@app.command()
+@friendly_errors
 def demo(
-    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recording.")] = Path(
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recordings.")] = Path(
         "jointscope-demo"),
 ) -> None:
-    """Simulate a test on the built-in linear rig, save it and analyse it.
+    """Simulate a healthy and a worn test on the digital twin, save and analyse them.
 
-    Interim demo: the full maintenance workflow (baseline, weekly tests of a wearing
-    elbow, condition levels) arrives with the digital twin and the monitor.
+    Interim demo: the full maintenance workflow (baseline, weekly tests of a wearing joint,
+    condition levels) arrives with the monitor.
     """
     from jointscope import io
     from jointscope.analysis import analyze as run
-    from jointscope.sim import linear_rig_recording
+    from jointscope.sim.scenario import Scenario
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    recording = linear_rig_recording(noise=0.0)
-    path = out_dir / "linear-rig.h5"
-    io.write(recording, path)
-    result = run(recording)
-    print_result_table(result, f"linear rig, thesis plan ({path})")
-    out.print(f"recording written to {path}; analyse it again with: jointscope analyze {path}")
+    cases = {"healthy": Scenario(name="healthy"),
+             "shoulder-friction": Scenario(name="shoulder-friction").with_overrides(
+                 {"faults.shoulder_friction": 4.0})}
+    for name, scenario in cases.items():
+        recording = scenario.simulate()
+        path = out_dir / f"{name}.h5"
+        io.write(recording, path)
+        print_result_table(run(recording), f"{name} (shoulder excitation, {path})")
+    out.print(f"recordings written to {out_dir}/; analyse one again with: "
+              f"jointscope analyze {out_dir}/healthy.h5")
 
 
 def main() -> None:
