@@ -39,12 +39,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from jointscope.config import read_toml
 from jointscope.errors import ConfigError
 from jointscope.signal._spectra import overlap_samples, samples_needed
 from jointscope.signal.hilbert import METHODS, WORK_FORMS
@@ -147,13 +147,7 @@ class TestPlan:
     @classmethod
     def from_toml(cls, path: str | Path) -> TestPlan:
         """Load a plan file; errors name the file and the key."""
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ConfigError(f"plan file not found: {path}") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+        data = read_toml(path, "plan")
         try:
             return cls.from_dict(data)
         except ConfigError as exc:

@@ -96,6 +96,13 @@ def _strip(H: np.ndarray, grid: _Grid) -> np.ndarray:
     return H[..., 1:] if grid.padded else H
 
 
+def _check_tail(work_form: str, tail: bool, tail_terms: int) -> None:
+    if work_form == "inertance" and not tail:
+        raise SignalError("the inertance work form needs the tail model (tail=True)")
+    if tail and tail_terms < 1:
+        raise SignalError(f"tail_terms must be at least 1, got {tail_terms}")
+
+
 def _to_work(f: np.ndarray, G: np.ndarray, form: str, work_form: str) -> np.ndarray:
     if work_form not in WORK_FORMS:
         raise SignalError(f"work_form must be one of {tuple(WORK_FORMS)}, got {work_form!r}")
@@ -229,18 +236,18 @@ def _tail_weights(n: int, q: int, terms: int, shift: float = 0.0) -> tuple[np.nd
 
 
 def _tail_correction(
-    f: np.ndarray, G: np.ndarray, grid: _Grid, q: int, terms: int, fraction: float
+    coef: np.ndarray, bp: np.ndarray, bm: np.ndarray, scale: np.ndarray, q: int
 ) -> np.ndarray:
-    coef = _fit_tail(f, G, terms, fraction)  # (..., terms)
-    df = grid.df
-    bp, bm = _tail_weights(f.size, q, terms, grid.shift)
-    powers = df ** (-(np.arange(terms) + q))  # s^{-P} = df^{-P} (j2π i)^{-P}
-    out = np.einsum("...p,pk->...k", coef * powers, bp) + np.einsum(
-        "...p,pk->...k", np.conj(coef) * powers, bm
+    """HT of the fitted tail on the data lines: Σ_p a_p·scale_p·B⁺_p + conj(a_p)·scale_p·B⁻_p.
+
+    In inertance (q = 0) the mass line is an impulse at t = 0, causal but invisible to the
+    principal value (the transform of a constant is 0), so its value G(∞) is added back:
+    H = HT(G) + G(∞).
+    """
+    out = np.einsum("...p,pk->...k", coef * scale, bp) + np.einsum(
+        "...p,pk->...k", np.conj(coef) * scale, bm
     )
     if q == 0:
-        # In inertance the mass line is an impulse at t = 0, causal but invisible to the
-        # principal value (the transform of a constant is 0): H = HT(G) + G(∞).
         out = out + coef[..., :1].real
     return out
 
@@ -324,15 +331,14 @@ def hilbert_exact(
     """
     fg, Gg, grid = _full_grid(f, G)
     W = _to_work(fg, Gg, form, work_form)
+    _check_tail(work_form, tail, tail_terms)
     Hw = _exact_core(W, half=grid.shift > 0)
-    if work_form == "inertance" and not tail:
-        raise SignalError("the inertance work form needs the tail model (tail=True)")
     if tail:
-        if tail_terms < 1:
-            raise SignalError(f"tail_terms must be at least 1, got {tail_terms}")
-        Gi = convert_form(fg, Gg, form, "inertance")
-        Hw = Hw + _tail_correction(fg, Gi, grid, WORK_FORMS[work_form], tail_terms,
-                                   tail_fraction)
+        q = WORK_FORMS[work_form]
+        coef = _fit_tail(fg, convert_form(fg, Gg, form, "inertance"), tail_terms, tail_fraction)
+        bp, bm = _tail_weights(fg.size, q, tail_terms, grid.shift)
+        scale = grid.df ** (-(np.arange(tail_terms) + q))  # weights are for df = 1
+        Hw = Hw + _tail_correction(coef, bp, bm, scale, q)
     return _strip(convert_form(fg, Hw, work_form, form), grid)
 
 
@@ -455,6 +461,7 @@ def hilbert_quadrature(
     """
     fg, Gg, grid = _full_grid(f, G)
     W = _to_work(fg, Gg, form, work_form)
+    _check_tail(work_form, tail, tail_terms)
     n = W.shape[-1]
     half = grid.shift > 0
     two = _two_sided(W, half)
@@ -473,16 +480,10 @@ def hilbert_quadrature(
         Hw[..., k] = np.sum(dW + lin * dlog, axis=-1)
     Hw *= 1j / np.pi
     if tail:
-        Gi = convert_form(fg, Gg, form, "inertance")
-        coef = _fit_tail(fg, Gi, tail_terms, tail_fraction)
-        bp, bm = _tail_integral_weights(fg, WORK_FORMS[work_form], tail_terms)
-        Hw = Hw + np.einsum("...p,pk->...k", coef, bp) + np.einsum(
-            "...p,pk->...k", np.conj(coef), bm
-        )
-        if work_form == "inertance":
-            Hw = Hw + coef[..., :1].real  # the mass line's impulse at t = 0 (see exact)
-    elif work_form == "inertance":
-        raise SignalError("the inertance work form needs the tail model (tail=True)")
+        q = WORK_FORMS[work_form]
+        coef = _fit_tail(fg, convert_form(fg, Gg, form, "inertance"), tail_terms, tail_fraction)
+        bp, bm = _tail_integral_weights(fg, q, tail_terms)
+        Hw = Hw + _tail_correction(coef, bp, bm, np.ones(tail_terms), q)
     return _strip(convert_form(fg, Hw, work_form, form), grid)
 
 
