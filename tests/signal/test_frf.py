@@ -87,7 +87,9 @@ def test_bad_inputs():
     with pytest.raises(SignalError, match="samples"):
         estimate_frf(x, x[:-1], 100.0, nperseg=256)
     with pytest.raises(SignalError, match="NaN"):
-        estimate_frf(np.r_[x[:-1], np.nan], x, 100.0, nperseg=256)
+        estimate_frf(np.r_[x[:300], np.nan, x[301:]], x, 100.0, nperseg=256)
+    with pytest.raises(SignalError, match="NaN"):
+        estimate_frf(x, np.r_[x[:300], np.inf, x[301:]], 100.0, nperseg=256)
     with pytest.raises(SignalError, match="estimator"):
         estimate_frf(x, x, 100.0, nperseg=256, estimator="H3")
     with pytest.raises(SignalError, match="overlap"):

@@ -9,6 +9,7 @@ transformed once per record instead of once per response channel.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import fft as sp_fft
@@ -139,13 +140,20 @@ def _block_spectra(
     return spectra
 
 
+@lru_cache(maxsize=32)
+def _named_window(name: str, nperseg: int) -> np.ndarray:
+    try:
+        w = sp_signal.get_window(name, nperseg)
+    except ValueError as exc:
+        raise SignalError(f"unknown window {name!r}: {exc}") from None
+    w.setflags(write=False)
+    return w
+
+
 def get_window(window: str | np.ndarray, nperseg: int) -> np.ndarray:
     """Window samples from a scipy window name or an explicit array of length ``nperseg``."""
     if isinstance(window, str):
-        try:
-            return sp_signal.get_window(window, nperseg)
-        except ValueError as exc:
-            raise SignalError(f"unknown window {window!r}: {exc}") from None
+        return _named_window(window, nperseg)
     w = np.asarray(window, dtype=float)
     if w.shape != (nperseg,):
         raise SignalError(f"window array must have shape ({nperseg},), got {w.shape}")

@@ -173,7 +173,8 @@ def estimate_frf(
     Raises
     ------
     SignalError
-        Bad shapes, non-finite samples or a record too short for the block plan.
+        Bad shapes, non-finite samples in the analysed blocks, or a record too short for
+        the block plan.
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -183,15 +184,17 @@ def estimate_frf(
         raise SignalError(
             f"excitation has {x.shape[-1]} samples but responses have {y.shape[-1]}"
         )
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-        raise SignalError("excitation or responses contain NaN or Inf samples")
     if estimator not in ("H1", "H2"):
         raise SignalError(f"estimator must be 'H1' or 'H2', got {estimator!r}")
     _check_form(form)
     layout = block_layout(x.shape[-1], nperseg, overlap_samples(nperseg, overlap), n_blocks,
                           discard)
-    spec = cross_spectra(x, y, fs, layout, window=window, detrend=detrend,
-                         odd_harmonics=odd_harmonics)
+    with np.errstate(invalid="ignore", over="ignore"):  # NaN input is reported just below
+        spec = cross_spectra(x, y, fs, layout, window=window, detrend=detrend,
+                             odd_harmonics=odd_harmonics)
+    # NaN/Inf in any analysed sample reaches the auto spectra (cheaper than scanning y).
+    if not (np.all(np.isfinite(spec.pxx)) and np.all(np.isfinite(spec.pyy))):
+        raise SignalError("excitation or responses contain NaN or Inf samples")
     with np.errstate(divide="ignore", invalid="ignore"):
         values = spec.pxy / spec.pxx if estimator == "H1" else spec.pyy / np.conj(spec.pxy)
         coherence = np.abs(spec.pxy) ** 2 / (spec.pxx * spec.pyy)

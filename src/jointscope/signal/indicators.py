@@ -215,9 +215,14 @@ def npr(
     Hilbert transform works in (mobility by default), whose integrals converge.
     """
     m = band_mask(f, band)
-    Gw = convert_form(f, G, form, work_form)[..., m]
-    Hw = convert_form(f, H, form, work_form)[..., m]
-    return _npr_of(np.abs(Gw - Hw) ** 2, np.abs(Gw) ** 2)
+    w = _work_weights(f, form, work_form)[m]
+    return _npr_of(w * np.abs(G[..., m] - H[..., m]) ** 2, w * np.abs(G[..., m]) ** 2)
+
+
+def _work_weights(f: np.ndarray, form: str, work_form: str) -> np.ndarray:
+    """|X_work|² / |X|² per line: the form conversion's factor |j2πf|^(±2), real."""
+    ones = np.ones(np.shape(f))
+    return np.abs(convert_form(f, ones, form, work_form)) ** 2
 
 
 def compute_indicators(
@@ -244,15 +249,18 @@ def compute_indicators(
     if G.shape != H.shape:
         raise SignalError(f"G and H must have the same shape, got {G.shape} and {H.shape}")
     G, H = apply_valid(G, H, valid)
-    # Per-line quantities once; each band then only reduces its slice of them.
-    Gw = convert_form(f, G, form, work_form)
-    Hw = convert_form(f, H, form, work_form)
+    # Per-line quantities once; each band then only reduces its slice of them. The work
+    # form differs by a real factor per line, so NPR needs no complex conversion.
+    mag_g, mag_h = np.abs(G), np.abs(H)
+    w = _work_weights(f, form, work_form)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = _finite(mag_h / mag_g)
     lines = {
-        "ratio": _finite(_ratio(G, H)),
-        "mag_g": np.abs(G),
-        "mag_h": np.abs(H),
-        "diff2": np.abs(Gw - Hw) ** 2,
-        "power": np.abs(Gw) ** 2,
+        "ratio": ratio,
+        "mag_g": mag_g,
+        "mag_h": mag_h,
+        "diff2": w * np.abs(G - H) ** 2,
+        "power": w * mag_g**2,
     }
     out: dict[str, np.ndarray] = {}
     with warnings.catch_warnings():
