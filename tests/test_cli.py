@@ -122,3 +122,24 @@ def test_examples_are_valid():
 
     for path in sorted(EXAMPLES.glob("*.toml")):
         Scenario.from_toml(path)
+
+
+def test_database_workflow(tmp_path):
+    env_db = ["--db", f"sqlite:///{tmp_path / 'm.db'}"]
+    assert run("db", "upgrade", *env_db).returncode == 0
+    res = run("robot", "add", str(EXAMPLES / "robot_twin.toml"), *env_db)
+    assert res.returncode == 0, res.stderr
+    rec = tmp_path / "t.h5"
+    assert run("simulate", str(EXAMPLES / "healthy.toml"), "-o", str(rec)).returncode == 0
+    res = run("ingest", str(rec), "--robot", "twin-1", "--json", *env_db)
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["stored"][0]["test"] == 1
+    res = run("ingest", str(rec), "--robot", "twin-1", *env_db)
+    assert res.returncode == 2 and "already stored" in res.stderr
+    res = run("history", "twin-1", "--sensor", "C", "--json", *env_db)
+    assert res.returncode == 0
+    assert len(json.loads(res.stdout)["tests"]) == 1
+    for args, match in ((["history", "twin-9", "--sensor", "C"], "unknown robot"),
+                        (["robot", "add", str(EXAMPLES / "healthy.toml")], "robot spec")):
+        res = run(*args, *env_db)
+        assert res.returncode == 2 and match in res.stderr, res.stderr

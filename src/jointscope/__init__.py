@@ -15,6 +15,7 @@ from jointscope.errors import (
     JointscopeError,
     RecordingError,
     SignalError,
+    StoreError,
 )
 
 __version__ = "0.1.0"
@@ -25,5 +26,6 @@ __all__ = [
     "JointscopeError",
     "RecordingError",
     "SignalError",
+    "StoreError",
     "__version__",
 ]

@@ -257,6 +257,120 @@ def demo(
               f"jointscope analyze {out_dir}/healthy.h5")
 
 
+db_app = typer.Typer(help="The maintenance database (SQLite file or PostgreSQL URL).",
+                     no_args_is_help=True)
+robot_app = typer.Typer(help="Robots known to the maintenance database.", no_args_is_help=True)
+app.add_typer(db_app, name="db")
+app.add_typer(robot_app, name="robot")
+
+DbOption = Annotated[
+    str | None,
+    typer.Option("--db", envvar="JOINTSCOPE_DB",
+                 help="Database URL (default sqlite:///jointscope.db), e.g. "
+                      "postgresql+psycopg://user@host/db."),
+]
+
+
+def _store(db: str | None):
+    try:
+        from jointscope.monitor.store import Store
+    except ImportError as exc:
+        raise ConfigError(f"the database needs the 'db' extra ({exc.name} missing): "
+                          "pip install 'jointscope[db]'") from None
+    return Store(db)
+
+
+@db_app.command("upgrade")
+@friendly_errors
+def db_upgrade(db: DbOption = None) -> None:
+    """Create the database or migrate it to this version's schema."""
+    store = _store(db)
+    out.print(f"{store.url}: schema at revision {store.upgrade()}")
+
+
+@robot_app.command("add")
+@friendly_errors
+def robot_add(
+    spec_file: Annotated[Path, typer.Argument(help="Robot spec TOML (see examples/).")],
+    db: DbOption = None,
+) -> None:
+    """Register a robot: joints in chain order, sensors on the links."""
+    from jointscope.robot import RobotSpec
+
+    spec = RobotSpec.from_toml(spec_file)
+    _store(db).add_robot(spec)
+    out.print(f"robot {spec.id}: {len(spec.joints)} joints, sensors "
+              f"{', '.join(s.name for s in spec.sensors_in_chain_order())}")
+
+
+@app.command()
+@friendly_errors
+def ingest(
+    files: Annotated[list[Path], typer.Argument(help="Recordings to analyse and store.")],
+    robot: Annotated[str, typer.Option("--robot", help="Robot id.")],
+    plan_file: Annotated[Path | None, typer.Option("--plan", help="Test plan TOML.")] = None,
+    db: DbOption = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+) -> None:
+    """Analyse recordings and store them, each in one transaction.
+
+    A file that fails (unknown sensor, duplicate, corrupt) is reported and stores nothing;
+    the others are stored. Exit code 2 if any failed.
+    """
+    from rich.progress import Progress
+
+    from jointscope.errors import JointscopeError
+    from jointscope.monitor.store import ingest_file
+    from jointscope.plan import TestPlan
+
+    store = _store(db)
+    store.robot(robot)
+    plan = TestPlan.from_toml(plan_file) if plan_file else None
+    done, failed = [], []
+    with Progress(console=err, transient=True, disable=json_out or len(files) < 2) as progress:
+        task = progress.add_task("ingesting", total=len(files))
+        for path in files:
+            try:
+                done.append({"file": str(path), "test": ingest_file(store, robot, path, plan)})
+            except JointscopeError as exc:
+                failed.append({"file": str(path), "error": str(exc)})
+            progress.advance(task)
+    if json_out:
+        out.print_json(json.dumps({"stored": done, "failed": failed}))
+    else:
+        for d in done:
+            out.print(f"{d['file']}: stored as test {d['test']} of {robot}")
+        for f in failed:
+            err.print(f"error: {f['file']}: {f['error']}", markup=False, highlight=False)
+    if failed:
+        raise typer.Exit(2)
+
+
+@app.command()
+@friendly_errors
+def history(
+    robot: Annotated[str, typer.Argument(help="Robot id.")],
+    sensor: Annotated[str, typer.Option("--sensor", help="Sensor name, e.g. C.")],
+    indicator: Annotated[
+        str, typer.Option("--indicator", help="Indicator key, e.g. rms_ratio:0-30.")
+    ] = "rms_ratio:0-30",
+    db: DbOption = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+) -> None:
+    """One indicator at one sensor over the robot's tests."""
+    rows = _store(db).history(robot, sensor, indicator)
+    if json_out:
+        out.print_json(json.dumps({"robot": robot, "sensor": sensor, "indicator": indicator,
+                                   "tests": [{"test": t, "value": v} for t, v in rows]}))
+        return
+    table = Table(title=f"{robot} · {sensor} · {indicator}", title_justify="left")
+    table.add_column("test", justify="right")
+    table.add_column("value", justify="right")
+    for t, v in rows:
+        table.add_row(str(t), "—" if v is None else f"{v:.4f}")
+    out.print(table)
+
+
 def main() -> None:
     """Console-script entry point."""
     app()

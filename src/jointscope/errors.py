@@ -23,3 +23,8 @@ class FormatError(JointscopeError):
 
 class ConfigError(JointscopeError, ValueError):
     """A configuration file (test plan, scenario, robot spec) has an unknown key or bad value."""
+
+
+class StoreError(JointscopeError):
+    """The maintenance database refuses an operation (unknown robot, duplicate test,
+    schema out of date, unreachable server); nothing was written."""

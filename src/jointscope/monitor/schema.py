@@ -1,0 +1,106 @@
+"""Database tables (SQLAlchemy 2). Migrations in ``migrations/`` create exactly these."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from sqlalchemy import (
+    DateTime,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    LargeBinary,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class RobotRow(Base):
+    __tablename__ = "robots"
+    id: Mapped[str] = mapped_column(String(128), primary_key=True)
+    model: Mapped[str] = mapped_column(String(128), default="")
+    spec: Mapped[str] = mapped_column(Text)  # RobotSpec as JSON
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
+class JointRow(Base):
+    __tablename__ = "joints"
+    __table_args__ = (UniqueConstraint("robot_id", "name"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    robot_id: Mapped[str] = mapped_column(ForeignKey("robots.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(String(128))
+    chain_index: Mapped[int] = mapped_column(Integer)
+
+
+class SensorRow(Base):
+    __tablename__ = "sensors"
+    __table_args__ = (UniqueConstraint("robot_id", "name"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    robot_id: Mapped[str] = mapped_column(ForeignKey("robots.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(String(128))
+    link: Mapped[int] = mapped_column(Integer)
+    position: Mapped[float] = mapped_column(Float)
+
+
+class RecordingRow(Base):
+    """Recordings by content: the native file's bytes under their SHA-256."""
+
+    __tablename__ = "recordings"
+    sha256: Mapped[str] = mapped_column(String(64), primary_key=True)
+    size: Mapped[int] = mapped_column(Integer)
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+class TestRow(Base):
+    __tablename__ = "tests"
+    __table_args__ = (
+        UniqueConstraint("robot_id", "recording_sha256"),
+        Index("ix_tests_robot_config", "robot_id", "config_key", "recorded_at"),
+    )
+    __test__ = False  # not a pytest test class
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    robot_id: Mapped[str] = mapped_column(ForeignKey("robots.id", ondelete="CASCADE"))
+    recorded_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    ingested_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    excited_joint: Mapped[str] = mapped_column(String(128))
+    posture: Mapped[float] = mapped_column(Float)
+    config_key: Mapped[str] = mapped_column(String(64))
+    plan: Mapped[str] = mapped_column(Text)  # TestPlan as JSON
+    recording_sha256: Mapped[str] = mapped_column(ForeignKey("recordings.sha256"))
+    meta: Mapped[str] = mapped_column(Text)  # recording metadata as JSON
+    warnings: Mapped[str] = mapped_column(Text)  # JSON list
+
+
+class SpectrumRow(Base):
+    """FRF, HTF and coherence of one sensor in one test (.npy bytes, exact)."""
+
+    __tablename__ = "spectra"
+    __table_args__ = (UniqueConstraint("test_id", "sensor_id"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    test_id: Mapped[int] = mapped_column(ForeignKey("tests.id", ondelete="CASCADE"))
+    sensor_id: Mapped[int] = mapped_column(ForeignKey("sensors.id", ondelete="CASCADE"))
+    form: Mapped[str] = mapped_column(String(16))
+    f: Mapped[bytes] = mapped_column(LargeBinary)
+    frf: Mapped[bytes] = mapped_column(LargeBinary)
+    htf: Mapped[bytes] = mapped_column(LargeBinary)
+    coherence: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+class IndicatorRow(Base):
+    __tablename__ = "indicators"
+    __table_args__ = (
+        UniqueConstraint("test_id", "sensor_id", "name"),
+        Index("ix_indicators_sensor_name", "sensor_id", "name"),
+    )
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    test_id: Mapped[int] = mapped_column(ForeignKey("tests.id", ondelete="CASCADE"))
+    sensor_id: Mapped[int] = mapped_column(ForeignKey("sensors.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(String(64))
+    value: Mapped[float | None] = mapped_column(Float, nullable=True)

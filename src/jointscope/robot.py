@@ -1,0 +1,166 @@
+"""RobotSpec: a robot's joints in chain order, its sensors on the links, its excitation sources.
+
+```toml
+id = "cell3-r2"
+model = "twin-2link"
+
+[[joints]]               # base to tip
+name = "shoulder"
+excitable = true
+[[joints]]
+name = "elbow"
+excitable = true
+
+[sensors.A]              # link k lies distal to joints 0..k-1 (link 1 follows the shoulder)
+link = 1
+position = 0.1           # [m] from the link's proximal joint
+[sensors.B]
+link = 1
+position = 0.65
+[sensors.C]
+link = 2
+position = 0.05
+[sensors.D]
+link = 2
+position = 0.6
+
+[calibration.A]          # optional, per recorded channel: physical = (counts - offset) * gain
+offset = 0.0
+gain = 1.0
+full_scale = 2.5
+```
+
+The sensors' order along the chain is what localisation uses: a change that appears at a
+sensor and at every sensor distal to it, but not proximally, lies across the joint between.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from jointscope.config import read_toml
+from jointscope.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    name: str
+    excitable: bool = True
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    name: str
+    link: int  # 1-based: link k follows joint k-1 (0-based) in the chain
+    position: float = 0.0  # [m] from the link's proximal joint
+
+
+@dataclass(frozen=True)
+class Calibration:
+    offset: float = 0.0
+    gain: float = 1.0
+    full_scale: float | None = None
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A robot as the maintenance engine sees it."""
+
+    id: str
+    model: str = ""
+    joints: tuple[JointSpec, ...] = ()
+    sensors: tuple[SensorSpec, ...] = ()
+    calibration: Mapping[str, Calibration] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.id or not isinstance(self.id, str):
+            raise ConfigError("robot spec key 'id' must be a non-empty string")
+        if not self.joints:
+            raise ConfigError("robot spec needs at least one entry in 'joints'")
+        names = [j.name for j in self.joints]
+        if len(set(names)) != len(names):
+            raise ConfigError("robot spec key 'joints': joint names must be unique")
+        if not self.sensors:
+            raise ConfigError("robot spec needs at least one entry in 'sensors'")
+        for s in self.sensors:
+            if not 1 <= s.link <= len(self.joints):
+                raise ConfigError(f"robot spec key 'sensors.{s.name}.link' must be between 1 "
+                                  f"and {len(self.joints)} (links follow the joints)")
+        for name in self.calibration:
+            if name not in {s.name for s in self.sensors}:
+                raise ConfigError(f"robot spec key 'calibration.{name}': no such sensor")
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name for j in self.joints]
+
+    @property
+    def sensor_names(self) -> list[str]:
+        return [s.name for s in self.sensors]
+
+    def sensors_in_chain_order(self) -> list[SensorSpec]:
+        """Sensors from the base outwards (by link, then position on the link)."""
+        return sorted(self.sensors, key=lambda s: (s.link, s.position))
+
+    def sensor(self, name: str) -> SensorSpec:
+        for s in self.sensors:
+            if s.name == name:
+                return s
+        raise ConfigError(f"robot {self.id!r} has no sensor {name!r}; sensors are "
+                          f"{', '.join(self.sensor_names)}")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> RobotSpec:
+        known = {"id", "model", "joints", "sensors", "calibration"}
+        for key in data:
+            if key not in known:
+                raise ConfigError(f"unknown robot spec key {key!r}")
+        joints = []
+        for i, j in enumerate(data.get("joints", [])):
+            if not isinstance(j, Mapping) or "name" not in j:
+                raise ConfigError(f"robot spec key 'joints[{i}]' needs a 'name'")
+            for key in j:
+                if key not in ("name", "excitable"):
+                    raise ConfigError(f"unknown robot spec key 'joints[{i}].{key}'")
+            joints.append(JointSpec(str(j["name"]), bool(j.get("excitable", True))))
+        sensors = []
+        for name, s in dict(data.get("sensors", {})).items():
+            if not isinstance(s, Mapping):
+                raise ConfigError(f"robot spec key 'sensors.{name}' must be a table")
+            for key in s:
+                if key not in ("link", "position"):
+                    raise ConfigError(f"unknown robot spec key 'sensors.{name}.{key}'")
+            if not isinstance(s.get("link"), int):
+                raise ConfigError(f"robot spec key 'sensors.{name}.link' must be an integer")
+            sensors.append(SensorSpec(name, s["link"], float(s.get("position", 0.0))))
+        calibration = {}
+        for name, c in dict(data.get("calibration", {})).items():
+            for key in c:
+                if key not in ("offset", "gain", "full_scale"):
+                    raise ConfigError(f"unknown robot spec key 'calibration.{name}.{key}'")
+            calibration[name] = Calibration(float(c.get("offset", 0.0)),
+                                            float(c.get("gain", 1.0)), c.get("full_scale"))
+        return cls(id=data.get("id", ""), model=str(data.get("model", "")),
+                   joints=tuple(joints), sensors=tuple(sensors), calibration=calibration)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> RobotSpec:
+        data = read_toml(path, "robot spec")
+        try:
+            return cls.from_dict(data)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "model": self.model,
+            "joints": [{"name": j.name, "excitable": j.excitable} for j in self.joints],
+            "sensors": {s.name: {"link": s.link, "position": s.position} for s in self.sensors},
+            "calibration": {k: {"offset": c.offset, "gain": c.gain,
+                                **({"full_scale": c.full_scale} if c.full_scale else {})}
+                            for k, c in self.calibration.items()},
+        }

@@ -1,0 +1,145 @@
+"""The maintenance store, on SQLite and PostgreSQL."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from jointscope import io
+from jointscope.analysis import analyze
+from jointscope.errors import StoreError
+from jointscope.monitor.store import Store, ingest_file
+from jointscope.recording import Recording
+
+
+@pytest.fixture
+def store(db_url, robot_spec):
+    s = Store(db_url)
+    s.upgrade()
+    s.add_robot(robot_spec)
+    return s
+
+
+def test_schema_is_managed_by_migrations(db_url):
+    s = Store(db_url)
+    with pytest.raises(StoreError, match="db upgrade"):
+        s.check_schema()
+    assert s.upgrade() == "0001"
+    s.check_schema()
+    assert s.upgrade() == "0001"  # idempotent
+
+
+def test_robots(store, robot_spec):
+    assert store.robot_ids() == ["twin-1"]
+    assert store.robot("twin-1") == robot_spec
+    with pytest.raises(StoreError, match="already registered"):
+        store.add_robot(robot_spec)
+    with pytest.raises(StoreError, match="unknown robot 'r9'"):
+        store.robot("r9")
+
+
+def test_ingest_round_trip(store, recordings):
+    rec = io.read(recordings[0])
+    result = analyze(rec)
+    test_id = ingest_file(store, "twin-1", recordings[0])
+    stored = store.spectra(test_id, "C")
+    ch = result.channels["C"]
+    np.testing.assert_array_equal(stored["frf"], ch.frf.values)
+    np.testing.assert_array_equal(stored["htf"], ch.htf)
+    np.testing.assert_array_equal(stored["coherence"], ch.frf.coherence)
+    assert stored["form"] == "inertance"
+    (tid, value), = store.history("twin-1", "C", "rms_ratio:0-30")
+    assert tid == test_id and value == ch.indicators["rms_ratio:0-30"]
+    assert store.recording_bytes(test_id) == recordings[0].read_bytes()
+    for path in recordings[1:]:
+        ingest_file(store, "twin-1", path)
+    tests = store.tests("twin-1")
+    assert [t.id for t in tests] == sorted(t.id for t in tests) and len(tests) == 3
+    assert len({t.config_key for t in tests}) == 1 and tests[0].excited_joint == "shoulder"
+
+
+def count_tests(store):
+    from sqlalchemy import func, select
+    from sqlalchemy.orm import Session
+
+    from jointscope.monitor.schema import IndicatorRow, SpectrumRow, TestRow
+
+    with Session(store.engine) as s:
+        return tuple(s.scalar(select(func.count()).select_from(t))
+                     for t in (TestRow, SpectrumRow, IndicatorRow))
+
+
+def test_bad_input_writes_nothing(store, recordings, tmp_path):
+    ingest_file(store, "twin-1", recordings[0])
+    before = count_tests(store)
+    with pytest.raises(StoreError, match="already stored as test"):
+        ingest_file(store, "twin-1", recordings[0])
+    with pytest.raises(StoreError, match="unknown robot"):
+        ingest_file(store, "nope", recordings[1])
+    # A recording whose sensor names are not in the spec.
+    rec = io.read(recordings[1])
+    renamed = Recording(tuple(c.__class__(**{**c.__dict__, "name": c.name.replace("A", "X")})
+                              for c in rec.channels), rec.data, rec.sample_rate, rec.metadata)
+    path = tmp_path / "renamed.h5"
+    io.write(renamed, path)
+    with pytest.raises(StoreError, match="not in robot"):
+        ingest_file(store, "twin-1", path)
+    corrupt = tmp_path / "corrupt.h5"
+    corrupt.write_bytes(recordings[1].read_bytes()[:3000])
+    with pytest.raises(Exception) as info:
+        ingest_file(store, "twin-1", corrupt)
+    assert "FormatError" in type(info.value).__name__
+    assert count_tests(store) == before
+
+
+INGEST_LOOP = """
+import sys
+from jointscope.monitor.store import Store
+from jointscope import io
+from jointscope.analysis import analyze
+from jointscope.sim.scenario import Scenario
+store = Store(sys.argv[1])
+import io as _io, tempfile, pathlib
+for i in range(int(sys.argv[3])):
+    rec = Scenario(seed=int(sys.argv[2])).simulate(repeat_index=i)
+    path = pathlib.Path(tempfile.mkdtemp()) / "r.h5"
+    io.write(rec, path)
+    store.ingest("twin-1", analyze(rec), path.read_bytes())
+    print("stored", i, flush=True)
+"""
+
+
+def spawn(url, seed, n):
+    return subprocess.Popen([sys.executable, "-c", INGEST_LOOP, url, str(seed), str(n)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_killed_ingest_leaves_earlier_tests_intact(store):
+    proc = spawn(store.url, 100, 50)
+    stored = 0
+    deadline = time.time() + 120
+    while stored < 3 and time.time() < deadline:
+        line = proc.stdout.readline()
+        if line.startswith("stored"):
+            stored += 1
+    time.sleep(0.05)  # let it get into the middle of the next ingest
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    tests, spectra, indicators = count_tests(store)
+    assert tests >= 3
+    # Every test that is there is whole: 4 sensors' spectra and 30 indicators each.
+    assert spectra == 4 * tests and indicators == 4 * 30 * tests
+    store.check_schema()
+
+
+def test_two_processes_ingest_at_once(store):
+    procs = [spawn(store.url, seed, 3) for seed in (200, 300)]
+    for p in procs:
+        out, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+        assert out.count("stored") == 3
+    assert count_tests(store)[0] == 6
