@@ -118,10 +118,14 @@ def test_simulate_bad_scenarios_exit_2(tmp_path, args, match):
 
 
 def test_examples_are_valid():
+    from jointscope.robot import RobotSpec
     from jointscope.sim.scenario import Scenario
 
     for path in sorted(EXAMPLES.glob("*.toml")):
-        Scenario.from_toml(path)
+        if path.name.startswith("robot_"):
+            RobotSpec.from_toml(path)
+        else:
+            Scenario.from_toml(path)
 
 
 def test_database_workflow(tmp_path):
