@@ -1,0 +1,173 @@
+"""Baselines and change scores: how far a test is from the robot's own healthy state.
+
+Pure functions on arrays (no database). A baseline is built from N healthy tests of one test
+configuration: per sensor and indicator a robust centre (median) and spread (1.4826·MAD,
+floored), and per sensor the mean log-magnitude FRF and log|H/G| with their scatter. A test is
+then scored per sensor by
+
+* ``frf``: the RMS over lines of the FRF's log-magnitude deviation from the baseline mean,
+  in units of the baseline's line-by-line scatter (coherence-weighted) — the change of the
+  robot's dynamics, which friction that locks a joint shifts without making it nonlinear;
+* ``htf``: the same for log|H/G| — the change of the Hilbert mismatch, i.e. of nonlinearity
+  (the baseline-relative form of DESIGN.md's indicators, (H/G)/(H₀/G₀));
+* ``indicators``: the largest robust z-score of the scalar indicators.
+
+Scores are ≈ 1 for a healthy test (by construction of the spread) and grow with the change.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+MAD_TO_SIGMA = 1.4826
+
+
+@dataclass(frozen=True, eq=False)
+class Baseline:
+    """Baseline of one robot and test configuration.
+
+    Attributes
+    ----------
+    sensors : tuple of str
+    indicator_names : tuple of str
+    centre, spread : ndarray, shape (n_sensors, n_indicators)
+        Median and robust σ of every indicator.
+    log_mag_mean, log_mag_std : ndarray, shape (n_sensors, n_freq)
+        Mean and scatter of ln|G| over the baseline tests.
+    log_ratio_mean, log_ratio_std : ndarray, shape (n_sensors, n_freq)
+        Mean and scatter of ln|H/G|.
+    weight : ndarray, shape (n_sensors, n_freq)
+        Mean coherence γ², the weight of each line in the spectral scores.
+    n_tests : int
+    """
+
+    sensors: tuple[str, ...]
+    indicator_names: tuple[str, ...]
+    centre: np.ndarray
+    spread: np.ndarray
+    log_mag_mean: np.ndarray
+    log_mag_std: np.ndarray
+    log_ratio_mean: np.ndarray
+    log_ratio_std: np.ndarray
+    weight: np.ndarray
+    n_tests: int
+
+
+def _log_abs(x: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore"):
+        out = np.log(np.abs(x))
+    return np.where(np.isfinite(out), out, np.nan)
+
+
+def build_baseline(
+    sensors: Sequence[str],
+    indicator_names: Sequence[str],
+    indicators: np.ndarray,
+    frf: np.ndarray,
+    htf: np.ndarray,
+    coherence: np.ndarray,
+    *,
+    min_spread: float = 1e-3,
+    min_log_std: float = 0.02,
+) -> Baseline:
+    """Baseline from healthy tests.
+
+    Parameters
+    ----------
+    sensors, indicator_names : sequence of str
+    indicators : ndarray, shape (n_tests, n_sensors, n_indicators)
+        NaN where undefined.
+    frf, htf : ndarray, shape (n_tests, n_sensors, n_freq), complex
+    coherence : ndarray, shape (n_tests, n_sensors, n_freq)
+    min_spread : float
+        Floor of an indicator's σ relative to its |centre| (and absolute, for centres ≈ 0),
+        so that a perfectly repeatable indicator does not make every change infinite.
+    min_log_std : float
+        Floor of the line scatter of ln|G| and ln|H/G| (0.02 ≈ 0.17 dB).
+    """
+    indicators = np.asarray(indicators, dtype=float)
+    n = indicators.shape[0]
+    if n < 2:
+        raise ValueError("a baseline needs at least two healthy tests")
+    centre = np.nanmedian(indicators, axis=0)
+    mad = np.nanmedian(np.abs(indicators - centre), axis=0)
+    spread = np.maximum(MAD_TO_SIGMA * mad, min_spread * np.maximum(np.abs(centre), 1.0))
+    spread = np.where(np.isfinite(spread), spread, np.nan)
+    lm = _log_abs(frf)
+    lr = _log_abs(htf) - lm
+    with warnings.catch_warnings():
+        # Lines undefined in every baseline test (NaN) stay NaN and carry no weight.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _assemble(sensors, indicator_names, centre, spread, lm, lr, coherence, n,
+                         min_log_std)
+
+
+def _assemble(sensors, indicator_names, centre, spread, lm, lr, coherence, n, min_log_std):
+    return Baseline(
+        sensors=tuple(sensors),
+        indicator_names=tuple(indicator_names),
+        centre=centre,
+        spread=spread,
+        log_mag_mean=np.nanmean(lm, axis=0),
+        log_mag_std=np.maximum(np.nanstd(lm, axis=0, ddof=1), min_log_std),
+        log_ratio_mean=np.nanmean(lr, axis=0),
+        log_ratio_std=np.maximum(np.nanstd(lr, axis=0, ddof=1), min_log_std),
+        weight=np.nanmean(coherence, axis=0),
+        n_tests=n,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Scores:
+    """Change scores of one test per sensor, each of shape (n_sensors,)."""
+
+    frf: np.ndarray
+    htf: np.ndarray
+    indicators: np.ndarray
+    worst_indicator: tuple[str, ...]
+
+    @property
+    def combined(self) -> np.ndarray:
+        """The largest of the three scores, per sensor."""
+        return np.fmax(np.fmax(self.frf, self.htf), self.indicators)
+
+
+def _spectral_score(dev: np.ndarray, std: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    z2 = (dev / std) ** 2
+    w = np.where(np.isfinite(z2), weight, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.sqrt(np.nansum(w * np.where(np.isfinite(z2), z2, 0.0), axis=-1)
+                       / np.sum(w, axis=-1))
+
+
+def score_test(
+    baseline: Baseline,
+    indicators: np.ndarray,
+    frf: np.ndarray,
+    htf: np.ndarray,
+    coherence: np.ndarray,
+) -> Scores:
+    """Scores of one test against a baseline.
+
+    Parameters
+    ----------
+    indicators : ndarray, shape (n_sensors, n_indicators)
+    frf, htf : ndarray, shape (n_sensors, n_freq), complex
+    coherence : ndarray, shape (n_sensors, n_freq)
+    """
+    lm = _log_abs(frf)
+    lr = _log_abs(htf) - lm
+    weight = np.minimum(baseline.weight, np.asarray(coherence))
+    s_frf = _spectral_score(lm - baseline.log_mag_mean, baseline.log_mag_std, weight)
+    s_htf = _spectral_score(lr - baseline.log_ratio_mean, baseline.log_ratio_std, weight)
+    z = np.abs(np.asarray(indicators, dtype=float) - baseline.centre) / baseline.spread
+    z = np.where(np.isfinite(z), z, np.nan)
+    with np.errstate(all="ignore"):
+        worst = np.nanargmax(np.where(np.isnan(z), -np.inf, z), axis=-1)
+    s_ind = np.take_along_axis(z, worst[:, None], axis=-1)[:, 0]
+    names = tuple(baseline.indicator_names[i] for i in worst)
+    return Scores(frf=s_frf, htf=s_htf, indicators=s_ind, worst_indicator=names)
