@@ -1,0 +1,182 @@
+"""Limits, condition levels, trends and localisation: pure functions on change scores.
+
+Condition levels (thesis §2.1.1): **O** no defect; **S** not critical, repair at the earliest
+convenience; **H** significant defect, failure soon; **E** shut down for repair now. With the
+baseline-normalised score s of a test (≈ 1 when healthy) and the :class:`Limits`:
+
+* E if s >= emergency;
+* H if s >= alarm;
+* S if s >= alert, or if the rate of change over the recent tests would carry the score
+  from below the alert limit to the alarm limit within ``rate_horizon`` tests;
+* O otherwise.
+
+The trend is a Theil–Sen line through the recent (time, score) points — robust to an
+outlying test — and the projected time to the alert and alarm limits comes with an
+uncertainty from the spread of the pairwise slopes.
+
+Localisation follows the kinematic chain (thesis §4.5.3): with the sensors in chain order and
+each joint between the sensors before and after it, the degraded joint is the one across
+which the score jumps most (first distal sensor minus last proximal sensor; the base counts as
+zero), if that jump is significant.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from jointscope.errors import ConfigError
+
+LEVELS = ("O", "S", "H", "E")
+LEVEL_TEXT = {
+    "O": "no defect",
+    "S": "not critical: repair at the earliest convenience",
+    "H": "significant defect: failure soon",
+    "E": "shut down for repair now",
+}
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Limits on the baseline-normalised score (healthy ≈ 1)."""
+
+    alert: float = 3.0
+    alarm: float = 6.0
+    emergency: float = 12.0
+    rate_horizon: float = 4.0  # tests: projected crossing of the alarm within this → S
+    rate_window: int = 5  # recent tests used for the trend
+    min_jump: float = 2.0  # a localisation jump smaller than this is not significant
+
+    def __post_init__(self) -> None:
+        if not 0 < self.alert < self.alarm < self.emergency:
+            raise ConfigError("limits must satisfy 0 < alert < alarm < emergency, got "
+                              f"{self.alert}, {self.alarm}, {self.emergency}")
+        if self.rate_window < 3:
+            raise ConfigError("limits.rate_window must be at least 3 tests")
+        if self.rate_horizon <= 0 or self.min_jump <= 0:
+            raise ConfigError("limits.rate_horizon and limits.min_jump must be positive")
+
+
+@dataclass(frozen=True)
+class Trend:
+    """Robust trend of the recent scores and the projected crossings.
+
+    Attributes
+    ----------
+    slope, slope_low, slope_high : float
+        Theil–Sen slope [score per unit time] and the 25th–75th percentile of the pairwise
+        slopes.
+    to_alert, to_alarm : float
+        Projected time from the last test until the limit is reached (inf if the score is
+        not rising, 0 if already beyond).
+    to_alarm_range : (float, float)
+        The same from the high and the low slope.
+    """
+
+    slope: float
+    slope_low: float
+    slope_high: float
+    to_alert: float
+    to_alarm: float
+    to_alarm_range: tuple[float, float]
+
+
+def _time_to(limit: float, current: float, slope: float) -> float:
+    if current >= limit:
+        return 0.0
+    if slope <= 0:
+        return float("inf")
+    return (limit - current) / slope
+
+
+def trend(times: Sequence[float], scores: Sequence[float], limits: Limits) -> Trend | None:
+    """Theil–Sen trend over the last ``limits.rate_window`` tests (None with fewer than 3)."""
+    t = np.asarray(times, dtype=float)[-limits.rate_window:]
+    s = np.asarray(scores, dtype=float)[-limits.rate_window:]
+    ok = np.isfinite(t) & np.isfinite(s)
+    t, s = t[ok], s[ok]
+    if t.size < 3:
+        return None
+    i, j = np.triu_indices(t.size, k=1)
+    dt = t[j] - t[i]
+    slopes = (s[j] - s[i])[dt != 0] / dt[dt != 0]
+    if slopes.size == 0:
+        return None
+    slope = float(np.median(slopes))
+    lo, hi = (float(v) for v in np.percentile(slopes, [25, 75]))
+    intercept = float(np.median(s - slope * t))
+    current = intercept + slope * t[-1]
+    return Trend(
+        slope=slope, slope_low=lo, slope_high=hi,
+        to_alert=_time_to(limits.alert, current, slope),
+        to_alarm=_time_to(limits.alarm, current, slope),
+        to_alarm_range=(_time_to(limits.alarm, current, hi), _time_to(limits.alarm, current, lo)),
+    )
+
+
+def level(score: float, limits: Limits, tr: Trend | None = None,
+          test_interval: float = 1.0) -> str:
+    """Condition level of a test; ``test_interval`` converts the rate horizon to time."""
+    if not np.isfinite(score):
+        raise ValueError("score must be finite")
+    if score >= limits.emergency:
+        return "E"
+    if score >= limits.alarm:
+        return "H"
+    if score >= limits.alert:
+        return "S"
+    if tr is not None and tr.to_alarm <= limits.rate_horizon * test_interval:
+        return "S"
+    return "O"
+
+
+@dataclass(frozen=True)
+class Location:
+    """Where along the chain the change lies."""
+
+    joint: str | None  # None if no jump is significant
+    jumps: dict[str, float]  # per joint
+    confidence: float  # share of the positive jumps taken by the located joint, in [0, 1]
+
+
+def locate(
+    joint_order: Sequence[str],
+    sensor_links: Sequence[int],
+    scores: Sequence[float],
+    limits: Limits,
+) -> Location:
+    """Locate the degraded joint from per-sensor scores.
+
+    Parameters
+    ----------
+    joint_order : sequence of str
+        Joints from the base outwards.
+    sensor_links : sequence of int
+        Per sensor, its link (1 = after the first joint), in chain order along with
+        ``scores`` (sort the sensors by link and position first).
+    scores : sequence of float
+        Per sensor change score.
+    """
+    links = np.asarray(sensor_links)
+    s = np.asarray(scores, dtype=float)
+    if links.size != s.size:
+        raise ValueError("one link per sensor score")
+    if np.any(np.diff(links) < 0):
+        raise ValueError("sensors must be in chain order")
+    jumps: dict[str, float] = {}
+    for j, name in enumerate(joint_order):
+        proximal = s[links <= j]
+        distal = s[links >= j + 1]
+        if distal.size == 0:
+            continue
+        before = proximal[-1] if proximal.size else 0.0  # the base counts as zero change
+        jumps[name] = float(distal[0] - before)
+    if not jumps:
+        return Location(joint=None, jumps={}, confidence=0.0)
+    best = max(jumps, key=jumps.get)
+    positive = sum(v for v in jumps.values() if v > 0)
+    if jumps[best] < limits.min_jump or positive <= 0:
+        return Location(joint=None, jumps=jumps, confidence=0.0)
+    return Location(joint=best, jumps=jumps, confidence=jumps[best] / positive)

@@ -1,0 +1,66 @@
+"""Limits, levels, trends and localisation on constructed score series."""
+
+import numpy as np
+import pytest
+
+from jointscope.errors import ConfigError
+from jointscope.monitor.assess import Limits, level, locate, trend
+
+LIM = Limits()
+
+
+def test_static_levels():
+    assert [level(s, LIM) for s in (1.0, 3.0, 5.9, 6.0, 11.9, 12.0, 40.0)] == [
+        "O", "S", "S", "H", "H", "E", "E"]
+    with pytest.raises(ValueError):
+        level(float("nan"), LIM)
+
+
+def test_rate_of_change_raises_an_early_s():
+    t = np.arange(5.0)
+    # Below the alert limit, climbing 0.5 per test: the alarm is 7 tests away → still O.
+    slow = trend(t, [0.5, 1.0, 1.5, 2.0, 2.5], LIM)
+    assert slow.slope == pytest.approx(0.5)
+    assert slow.to_alarm == pytest.approx(7.0)  # (6 − 2.5) / 0.5
+    assert level(2.5, LIM, slow) == "O"
+    # Climbing 1 per test: the alarm is 3.5 tests away, within the 4-test horizon → S.
+    fast = trend(t, [-1.5, -0.5, 0.5, 1.5, 2.5], LIM)
+    assert fast.to_alarm == pytest.approx(3.5)
+    assert level(2.5, LIM, fast) == "S"
+    # With weekly tests the horizon is in days.
+    assert level(2.5, LIM, trend(t * 7, [-1.5, -0.5, 0.5, 1.5, 2.5], LIM),
+                 test_interval=7.0) == "S"
+
+
+def test_trend_is_robust_and_projects_with_uncertainty():
+    t = np.arange(6.0) * 7.0  # weekly tests [days]
+    s = 1.0 + 0.25 * t / 7.0
+    s[3] = 9.0  # one outlying test
+    tr = trend(t, s, LIM)
+    assert tr.slope == pytest.approx(0.25 / 7.0, rel=0.05)
+    lo, hi = tr.to_alarm_range
+    assert lo <= tr.to_alarm <= hi
+    flat = trend(t, np.ones(6), LIM)
+    assert flat.to_alarm == float("inf")
+    assert trend([0.0, 1.0], [1.0, 2.0], LIM) is None
+
+
+def test_localisation_along_the_chain():
+    joints = ("shoulder", "elbow")
+    links = (1, 1, 2, 2)  # A, B on link 1; C, D on link 2
+    shoulder = locate(joints, links, [13.3, 6.2, 5.4, 7.3], LIM)
+    assert shoulder.joint == "shoulder" and shoulder.confidence > 0.9
+    elbow = locate(joints, links, [1.1, 1.2, 6.0, 7.0], LIM)
+    assert elbow.joint == "elbow"
+    assert elbow.jumps["elbow"] == pytest.approx(4.8)
+    healthy = locate(joints, links, [0.8, 1.0, 1.1, 0.9], LIM)
+    assert healthy.joint is None and healthy.confidence == 0.0
+    with pytest.raises(ValueError, match="chain order"):
+        locate(joints, (2, 1, 1, 2), [1, 1, 1, 1], LIM)
+
+
+def test_limits_are_checked():
+    with pytest.raises(ConfigError):
+        Limits(alert=6.0, alarm=3.0)
+    with pytest.raises(ConfigError):
+        Limits(rate_window=2)
