@@ -232,29 +232,56 @@ def simulate(
 @app.command()
 @friendly_errors
 def demo(
-    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recordings.")] = Path(
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the database.")] = Path(
         "jointscope-demo"),
+    weeks: Annotated[int, typer.Option("--weeks", min=1, help="Weekly tests after the "
+                                       "baseline.")] = 12,
+    fault: Annotated[str, typer.Option("--fault", help="shoulder_friction, elbow_friction or "
+                                       "elbow_backlash.")] = "shoulder_friction",
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
 ) -> None:
-    """Simulate a healthy and a worn test on the digital twin, save and analyse them.
+    """The maintenance workflow on the digital twin, end to end.
 
-    Interim demo: the full maintenance workflow (baseline, weekly tests of a wearing joint,
-    condition levels) arrives with the monitor.
+    Five healthy tests make the baseline; then a test a week while the fault grows. Every
+    test is simulated, analysed, stored and assessed: condition level (O no defect, S repair
+    at the earliest convenience, H failure soon, E shut down now), the located joint and the
+    projected time to the alarm limit. The database stays in --out for 'jointscope status'.
     """
-    from jointscope import io
-    from jointscope.analysis import analyze as run
-    from jointscope.sim.scenario import Scenario
+    from rich.live import Live
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    cases = {"healthy": Scenario(name="healthy"),
-             "shoulder-friction": Scenario(name="shoulder-friction").with_overrides(
-                 {"faults.shoulder_friction": 4.0})}
-    for name, scenario in cases.items():
-        recording = scenario.simulate()
-        path = out_dir / f"{name}.h5"
-        io.write(recording, path)
-        print_result_table(run(recording), f"{name} (shoulder excitation, {path})")
-    out.print(f"recordings written to {out_dir}/; analyse one again with: "
-              f"jointscope analyze {out_dir}/healthy.h5")
+    from jointscope.monitor.demo import GROWTH, run_demo
+
+    if fault not in GROWTH:
+        raise ConfigError(f"--fault must be one of {', '.join(GROWTH)}, got {fault!r}")
+    unit = "rad" if fault == "elbow_backlash" else "N·m"
+    table = Table(title=f"twin-1: {fault.replace('_', ' ')} growing weekly "
+                        f"(baseline: 5 healthy tests)", title_justify="left")
+    for col in ("week", f"fault [{unit}]", "level", "score", "located joint", "confidence",
+                "days to alarm"):
+        table.add_column(col, justify="right")
+
+    def add_row(a: dict) -> None:
+        to_alarm = a["to_alarm_days"]
+        table.add_row(str(a["week"]), f"{a['fault_level']:.3g}", a["level"],
+                      f"{a['score']:.1f}", a["located_joint"] or "—",
+                      f"{a['confidence']:.2f}",
+                      "—" if to_alarm is None else ("now" if to_alarm == 0 else f"{to_alarm:.0f}"))
+
+    with Live(table, console=out, transient=False, auto_refresh=False,
+              redirect_stdout=False) as live:
+        def on_week(a: dict) -> None:
+            if not json_out:
+                add_row(a)
+                live.refresh()
+
+        rows = run_demo(out_dir, weeks=weeks, fault=fault, on_week=on_week)
+    if json_out:
+        out.print_json(json.dumps({"weeks": [{k: r[k] for k in (
+            "week", "fault_level", "level", "score", "located_joint", "confidence",
+            "to_alarm_days", "test")} for r in rows]}))
+    else:
+        out.print(f"database: {out_dir / 'jointscope.db'}  (jointscope status --db "
+                  f"sqlite:///{out_dir / 'jointscope.db'})")
 
 
 db_app = typer.Typer(help="The maintenance database (SQLite file or PostgreSQL URL).",
@@ -312,10 +339,11 @@ def ingest(
     db: DbOption = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
 ) -> None:
-    """Analyse recordings and store them, each in one transaction.
+    """Analyse recordings, store them (each in one transaction) and assess them.
 
-    A file that fails (unknown sensor, duplicate, corrupt) is reported and stores nothing;
-    the others are stored. Exit code 2 if any failed.
+    With a baseline for the test configuration, each test gets its condition level and
+    located joint. A file that fails (unknown sensor, duplicate, corrupt) is reported and
+    stores nothing; the others are stored. Exit code 2 if any failed.
     """
     from rich.progress import Progress
 
@@ -331,7 +359,12 @@ def ingest(
         task = progress.add_task("ingesting", total=len(files))
         for path in files:
             try:
-                done.append({"file": str(path), "test": ingest_file(store, robot, path, plan)})
+                test_id = ingest_file(store, robot, path, plan)
+                assessment = store.assess(test_id)
+                done.append({"file": str(path), "test": test_id,
+                             "level": None if assessment is None else assessment["level"],
+                             "located_joint": None if assessment is None
+                             else assessment["located_joint"]})
             except JointscopeError as exc:
                 failed.append({"file": str(path), "error": str(exc)})
             progress.advance(task)
@@ -339,11 +372,61 @@ def ingest(
         out.print_json(json.dumps({"stored": done, "failed": failed}))
     else:
         for d in done:
-            out.print(f"{d['file']}: stored as test {d['test']} of {robot}")
+            lvl = "no baseline yet" if d["level"] is None else f"level {d['level']}"
+            where = f", located at the {d['located_joint']}" if d["located_joint"] else ""
+            out.print(f"{d['file']}: stored as test {d['test']} of {robot}: {lvl}{where}")
         for f in failed:
             err.print(f"error: {f['file']}: {f['error']}", markup=False, highlight=False)
     if failed:
         raise typer.Exit(2)
+
+
+baseline_app = typer.Typer(help="Baselines: a robot's healthy state.", no_args_is_help=True)
+app.add_typer(baseline_app, name="baseline")
+
+
+@baseline_app.command("set")
+@friendly_errors
+def baseline_set(
+    robot: Annotated[str, typer.Argument(help="Robot id.")],
+    last: Annotated[int, typer.Option("--last", min=2, help="Use the last N tests.")] = 5,
+    tests: Annotated[
+        str | None, typer.Option("--tests", help="Comma-separated test ids instead.")
+    ] = None,
+    db: DbOption = None,
+) -> None:
+    """Make the baseline from healthy tests of one configuration (default: the last 5)."""
+    ids = [int(t) for t in tests.split(",")] if tests else None
+    store = _store(db)
+    bid = store.set_baseline(robot, ids, last=last)
+    out.print(f"baseline {bid} of {robot} set")
+
+
+@app.command()
+@friendly_errors
+def status(
+    robot: Annotated[str | None, typer.Argument(help="Robot id (default: all).")] = None,
+    db: DbOption = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+) -> None:
+    """Condition of each robot: level, located joint, worst sensor, time to alarm."""
+    rows = _store(db).status(robot)
+    if json_out:
+        out.print_json(json.dumps({"robots": rows}))
+        return
+    table = Table(title="condition", title_justify="left")
+    for col in ("robot", "excited", "test", "level", "meaning", "located joint",
+                "worst sensor", "days to alarm"):
+        table.add_column(col)
+    for r in rows:
+        if r["level"] is None:
+            table.add_row(r["robot"], "", "", "—", "no baseline yet", "", "", "")
+            continue
+        t = r["to_alarm_days"]
+        table.add_row(r["robot"], r["excited_joint"], str(r["test"]), r["level"], r["meaning"],
+                      r["located_joint"] or "—", r["worst_sensor"],
+                      "—" if t is None else ("now" if t == 0 else f"{t:.0f}"))
+    out.print(table)
 
 
 @app.command()

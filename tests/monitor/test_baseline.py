@@ -46,7 +46,7 @@ def test_indicator_z_scores_and_worst_name():
     s = score_test(base, test, frf[0], htf[0], coh[0])
     assert s.indicators[1] == pytest.approx(5.0)
     assert s.worst_indicator[1] == "npr:full"
-    assert s.combined[1] >= 5.0 - 1e-9
+    assert s.combined[1] == max(s.frf[1], s.htf[1])
 
 
 def test_baseline_needs_two_tests():

@@ -28,9 +28,9 @@ def test_schema_is_managed_by_migrations(db_url):
     s = Store(db_url)
     with pytest.raises(StoreError, match="db upgrade"):
         s.check_schema()
-    assert s.upgrade() == "0001"
+    assert s.upgrade() == "0002"
     s.check_schema()
-    assert s.upgrade() == "0001"  # idempotent
+    assert s.upgrade() == "0002"  # idempotent
 
 
 def test_robots(store, robot_spec):

@@ -132,8 +132,10 @@ class Scores:
 
     @property
     def combined(self) -> np.ndarray:
-        """The largest of the three scores, per sensor."""
-        return np.fmax(np.fmax(self.frf, self.htf), self.indicators)
+        """The larger of the FRF and H/G scores, per sensor. The scalar indicators' z-score
+        is reported but not combined: with a handful of baseline tests the spread of the
+        ill-conditioned indicators is far below their scatter (validation.md)."""
+        return np.fmax(self.frf, self.htf)
 
 
 def _spectral_score(dev: np.ndarray, std: np.ndarray, weight: np.ndarray) -> np.ndarray:

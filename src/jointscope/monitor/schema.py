@@ -104,3 +104,31 @@ class IndicatorRow(Base):
     sensor_id: Mapped[int] = mapped_column(ForeignKey("sensors.id", ondelete="CASCADE"))
     name: Mapped[str] = mapped_column(String(64))
     value: Mapped[float | None] = mapped_column(Float, nullable=True)
+
+
+class BaselineRow(Base):
+    """A baseline of one robot and test configuration (arrays as .npz bytes)."""
+
+    __tablename__ = "baselines"
+    __table_args__ = (Index("ix_baselines_robot_config", "robot_id", "config_key", "id"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    robot_id: Mapped[str] = mapped_column(ForeignKey("robots.id", ondelete="CASCADE"))
+    config_key: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    test_ids: Mapped[str] = mapped_column(Text)  # JSON list
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+class AssessmentRow(Base):
+    __tablename__ = "assessments"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    test_id: Mapped[int] = mapped_column(ForeignKey("tests.id", ondelete="CASCADE"),
+                                         unique=True)
+    baseline_id: Mapped[int] = mapped_column(ForeignKey("baselines.id", ondelete="CASCADE"))
+    level: Mapped[str] = mapped_column(String(1))
+    score: Mapped[float] = mapped_column(Float)
+    located_joint: Mapped[str | None] = mapped_column(String(128), nullable=True)
+    confidence: Mapped[float] = mapped_column(Float)
+    worst_sensor: Mapped[str] = mapped_column(String(128))
+    to_alarm_days: Mapped[float | None] = mapped_column(Float, nullable=True)
+    detail: Mapped[str] = mapped_column(Text)  # JSON: per-sensor scores, jumps, trend

@@ -29,7 +29,11 @@ from sqlalchemy.orm import Session
 
 from jointscope.analysis import TestResult
 from jointscope.errors import StoreError
+from jointscope.monitor.assess import LEVELS, Limits, level, locate, trend
+from jointscope.monitor.baseline import Baseline, build_baseline, score_test
 from jointscope.monitor.schema import (
+    AssessmentRow,
+    BaselineRow,
     IndicatorRow,
     JointRow,
     RecordingRow,
@@ -268,12 +272,201 @@ class Store:
                     "htf": _from_npy(row.htf), "coherence": _from_npy(row.coherence),
                     "form": row.form}
 
+    # -- baselines and assessments -------------------------------------------------------
+
+    def _test_arrays(self, s: Session, test_id: int, sensors: list[str]):
+        rows = {r.name: r for r in s.scalars(select(SensorRow).join(
+            SpectrumRow, SpectrumRow.sensor_id == SensorRow.id).where(
+            SpectrumRow.test_id == test_id))}
+        missing = [n for n in sensors if n not in rows]
+        if missing:
+            raise StoreError(f"test {test_id} has no data for sensors {', '.join(missing)}")
+        spectra = {sp.sensor_id: sp for sp in s.scalars(
+            select(SpectrumRow).where(SpectrumRow.test_id == test_id))}
+        values: dict[tuple[int, str], float | None] = {
+            (r.sensor_id, r.name): r.value for r in s.scalars(
+                select(IndicatorRow).where(IndicatorRow.test_id == test_id))}
+        names = sorted({k[1] for k in values})
+        ind = np.array([[np.nan if values.get((rows[n].id, k)) is None
+                         else values[(rows[n].id, k)] for k in names] for n in sensors])
+        frf = np.stack([_from_npy(spectra[rows[n].id].frf) for n in sensors])
+        htf = np.stack([_from_npy(spectra[rows[n].id].htf) for n in sensors])
+        coh = np.stack([_from_npy(spectra[rows[n].id].coherence) for n in sensors])
+        return names, ind, frf, htf, coh
+
+    def _sensor_order(self, spec: RobotSpec, s: Session, test_id: int) -> list[str]:
+        present = set(s.scalars(select(SensorRow.name).join(
+            SpectrumRow, SpectrumRow.sensor_id == SensorRow.id).where(
+            SpectrumRow.test_id == test_id)))
+        return [x.name for x in spec.sensors_in_chain_order() if x.name in present]
+
+    def set_baseline(self, robot_id: str, test_ids: list[int] | None = None,
+                     last: int = 5) -> int:
+        """Make a baseline from healthy tests: the given ones, or the last ``last`` tests of
+        the robot's most recent configuration. Returns its id."""
+        self.robot(robot_id)
+        tests = self.tests(robot_id)
+        if not tests:
+            raise StoreError(f"robot {robot_id!r} has no tests to make a baseline from")
+        by_id = {t.id: t for t in tests}
+        if test_ids:
+            unknown = [i for i in test_ids if i not in by_id]
+            if unknown:
+                raise StoreError(f"tests {unknown} are not tests of robot {robot_id!r}")
+            chosen = [by_id[i] for i in test_ids]
+            if len({t.config_key for t in chosen}) > 1:
+                raise StoreError("a baseline's tests must share one test configuration "
+                                 "(excited joint, posture, plan)")
+        else:
+            key = tests[-1].config_key
+            chosen = [t for t in tests if t.config_key == key][-last:]
+        if len(chosen) < 2:
+            raise StoreError("a baseline needs at least two tests of one configuration")
+        spec = self.robot(robot_id)
+        with Session(self.engine) as s, s.begin():
+            sensors = self._sensor_order(spec, s, chosen[0].id)
+            packs = [self._test_arrays(s, t.id, sensors) for t in chosen]
+            names = packs[0][0]
+            base = build_baseline(sensors, names, *(np.stack([p[i] for p in packs])
+                                                    for i in range(1, 5)))
+            row = BaselineRow(robot_id=robot_id, config_key=chosen[0].config_key,
+                              created_at=datetime.now(UTC),
+                              test_ids=json.dumps([t.id for t in chosen]),
+                              data=_baseline_bytes(base))
+            s.add(row)
+            s.flush()
+            return row.id
+
+    def _baseline(self, s: Session, robot_id: str, key: str) -> tuple[int, Baseline] | None:
+        row = s.scalars(select(BaselineRow).where(
+            BaselineRow.robot_id == robot_id, BaselineRow.config_key == key)
+            .order_by(BaselineRow.id.desc())).first()
+        return None if row is None else (row.id, _baseline_from(row.data))
+
+    def assess(self, test_id: int, limits: Limits | None = None) -> dict | None:
+        """Score a stored test against its configuration's baseline, store and return the
+        assessment (None if the configuration has no baseline yet)."""
+        limits = limits or Limits()
+        with Session(self.engine) as s, s.begin():
+            test = s.get(TestRow, test_id)
+            if test is None:
+                raise StoreError(f"no test {test_id}")
+            found = self._baseline(s, test.robot_id, test.config_key)
+            if found is None:
+                return None
+            baseline_id, base = found
+            spec = RobotSpec.from_dict(json.loads(s.get(RobotRow, test.robot_id).spec))
+            _, ind, frf, htf, coh = self._test_arrays(s, test_id, list(base.sensors))
+            sc = score_test(base, ind, frf, htf, coh)
+            combined = sc.combined
+            worst = int(np.nanargmax(combined))
+            score = float(combined[worst])
+            links = [spec.sensor(n).link for n in base.sensors]
+            where = locate(spec.joint_names, links, sc.htf, limits)
+            # Trend over this configuration's assessed tests, in days.
+            history = s.execute(
+                select(TestRow.recorded_at, AssessmentRow.score)
+                .join(AssessmentRow, AssessmentRow.test_id == TestRow.id)
+                .where(TestRow.robot_id == test.robot_id,
+                       TestRow.config_key == test.config_key, TestRow.id != test_id,
+                       TestRow.recorded_at <= test.recorded_at)
+                .order_by(TestRow.recorded_at)).all()
+            t0 = test.recorded_at
+            days = [(_aware(r[0]) - _aware(t0)).total_seconds() / 86400 for r in history] + [0.0]
+            tr = trend(days, [r[1] for r in history] + [score], limits)
+            interval = float(np.median(np.diff(days))) if len(days) > 1 else 1.0
+            lvl = level(score, limits, tr, test_interval=max(interval, 1e-9))
+            detail = {
+                "sensors": list(base.sensors),
+                "frf_score": sc.frf.tolist(), "htf_score": sc.htf.tolist(),
+                "indicator_score": [None if not np.isfinite(v) else float(v)
+                                    for v in sc.indicators],
+                "worst_indicator": list(sc.worst_indicator),
+                "jumps": where.jumps,
+                "trend": None if tr is None else {
+                    "slope_per_day": tr.slope, "to_alert_days": _finite(tr.to_alert),
+                    "to_alarm_days": _finite(tr.to_alarm),
+                    "to_alarm_range_days": [_finite(v) for v in tr.to_alarm_range]},
+            }
+            old = s.scalars(select(AssessmentRow).where(AssessmentRow.test_id == test_id)).first()
+            if old is not None:
+                s.delete(old)
+                s.flush()
+            to_alarm = None if tr is None else _finite(tr.to_alarm)
+            s.add(AssessmentRow(test_id=test_id, baseline_id=baseline_id, level=lvl,
+                                score=score, located_joint=where.joint,
+                                confidence=where.confidence, worst_sensor=base.sensors[worst],
+                                to_alarm_days=to_alarm, detail=json.dumps(detail)))
+            return {"test": test_id, "level": lvl, "score": score,
+                    "located_joint": where.joint, "confidence": where.confidence,
+                    "worst_sensor": base.sensors[worst], "to_alarm_days": to_alarm, **detail}
+
+    def status(self, robot_id: str | None = None) -> list[dict]:
+        """Per robot and test configuration, the latest assessment."""
+        ids = [robot_id] if robot_id else self.robot_ids()
+        if robot_id:
+            self.robot(robot_id)
+        out = []
+        with Session(self.engine) as s:
+            for rid in ids:
+                keys = list(s.scalars(select(TestRow.config_key).where(
+                    TestRow.robot_id == rid).distinct()))
+                for key in keys:
+                    row = s.execute(
+                        select(TestRow, AssessmentRow)
+                        .join(AssessmentRow, AssessmentRow.test_id == TestRow.id)
+                        .where(TestRow.robot_id == rid, TestRow.config_key == key)
+                        .order_by(TestRow.recorded_at.desc(), TestRow.id.desc())).first()
+                    if row is None:
+                        out.append({"robot": rid, "config": key, "level": None})
+                        continue
+                    t, a = row
+                    out.append({"robot": rid, "config": key, "excited_joint": t.excited_joint,
+                                "test": t.id, "recorded_at": _aware(t.recorded_at).isoformat(),
+                                "level": a.level, "meaning": LEVEL_MEANING[a.level],
+                                "score": a.score, "located_joint": a.located_joint,
+                                "confidence": a.confidence, "worst_sensor": a.worst_sensor,
+                                "to_alarm_days": a.to_alarm_days})
+        return out
+
     def recording_bytes(self, test_id: int) -> bytes:
         with Session(self.engine) as s:
             sha = s.scalar(select(TestRow.recording_sha256).where(TestRow.id == test_id))
             if sha is None:
                 raise StoreError(f"no test {test_id}")
             return s.get(RecordingRow, sha).data
+
+
+LEVEL_MEANING = dict(zip(LEVELS, ("no defect", "repair at the earliest convenience",
+                                   "significant defect, failure soon",
+                                   "shut down for repair now"), strict=True))
+
+
+def _aware(t: datetime) -> datetime:
+    return t if t.tzinfo is not None else t.replace(tzinfo=UTC)
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
+
+def _baseline_bytes(b: Baseline) -> bytes:
+    buf = _io.BytesIO()
+    np.savez(buf, sensors=np.array(b.sensors), names=np.array(b.indicator_names),
+             centre=b.centre, spread=b.spread, log_mag_mean=b.log_mag_mean,
+             log_mag_std=b.log_mag_std, log_ratio_mean=b.log_ratio_mean,
+             log_ratio_std=b.log_ratio_std, weight=b.weight, n_tests=np.array(b.n_tests))
+    return buf.getvalue()
+
+
+def _baseline_from(data: bytes) -> Baseline:
+    z = np.load(_io.BytesIO(data), allow_pickle=False)
+    return Baseline(sensors=tuple(str(x) for x in z["sensors"]),
+                    indicator_names=tuple(str(x) for x in z["names"]),
+                    centre=z["centre"], spread=z["spread"], log_mag_mean=z["log_mag_mean"],
+                    log_mag_std=z["log_mag_std"], log_ratio_mean=z["log_ratio_mean"],
+                    log_ratio_std=z["log_ratio_std"], weight=z["weight"],
+                    n_tests=int(z["n_tests"]))
 
 
 def ingest_file(store: Store, robot_id: str, path: str | Path, plan=None) -> int:

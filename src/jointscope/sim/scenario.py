@@ -3,6 +3,8 @@
 ```toml
 name = "elbow-friction-high"
 seed = 7                      # noise, scatter and jitter all derive from it
+recorded_at = "2026-01-05T08:00:00+00:00"   # optional: time of the first test
+interval_days = 7.0           # between the tests of --repeat
 
 [test]
 excited = "shoulder"          # or "elbow"
@@ -39,6 +41,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +78,8 @@ class Scenario:
 
     name: str = "healthy"
     seed: int = 0
+    recorded_at: str | None = None  # ISO time of the first test (metadata)
+    interval_days: float = 7.0  # between repeats
     test: Test = field(default_factory=Test)
     amplitude: float | None = None
     faults: Faults = field(default_factory=Faults)
@@ -91,6 +96,12 @@ class Scenario:
                 raise ConfigError(f"scenario key 'nuisance.{key}' must be >= 0")
         if self.nuisance.parameter_scatter >= 0.3:
             raise ConfigError("scenario key 'nuisance.parameter_scatter' must be below 0.3")
+        if self.recorded_at is not None:
+            try:
+                datetime.fromisoformat(self.recorded_at)
+            except (TypeError, ValueError):
+                raise ConfigError("scenario key 'recorded_at' must be an ISO date and time, "
+                                  f"got {self.recorded_at!r}") from None
         if self.amplitude is not None and not self.amplitude > 0:
             raise ConfigError("scenario key 'excitation.amplitude' must be positive")
         if self.plan.sample_rate != self.test.sample_rate:
@@ -108,7 +119,7 @@ class Scenario:
         data = dict(data)
         kwargs: dict[str, Any] = {}
         for key, value in data.items():
-            if key in ("name", "seed"):
+            if key in ("name", "seed", "recorded_at", "interval_days"):
                 kwargs[key] = value
             elif key == "test":
                 kwargs["test"] = _build(Test, _table(value, key), key)
@@ -154,7 +165,7 @@ class Scenario:
         s = self
         for dotted, value in overrides.items():
             head, _, rest = dotted.partition(".")
-            if head in ("name", "seed") and not rest:
+            if head in ("name", "seed", "recorded_at", "interval_days") and not rest:
                 s = dataclasses.replace(s, **{head: value})
             elif head == "excitation" and rest == "amplitude":
                 s = dataclasses.replace(s, amplitude=value)
@@ -227,6 +238,9 @@ class Scenario:
         meta = {
             "scenario": self.name,
             "seed": seed,
+            **({"recorded_at": (datetime.fromisoformat(self.recorded_at) + timedelta(
+                days=self.interval_days * repeat_index)).isoformat()}
+               if self.recorded_at else {}),
             "faults": dataclasses.asdict(self.faults),
             "nuisance": dataclasses.asdict(self.nuisance),
             "robot": "twin-2link",
