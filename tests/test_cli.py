@@ -147,3 +147,15 @@ def test_database_workflow(tmp_path):
                         (["robot", "add", str(EXAMPLES / "healthy.toml")], "robot spec")):
         res = run(*args, *env_db)
         assert res.returncode == 2 and match in res.stderr, res.stderr
+
+
+def test_demo_json(tmp_path):
+    res = run("demo", "--out", str(tmp_path / "d"), "--weeks", "3", "--json")
+    assert res.returncode == 0, res.stderr
+    weeks = json.loads(res.stdout)["weeks"]
+    assert [w["week"] for w in weeks] == [1, 2, 3]
+    assert all(w["level"] in "OSHE" for w in weeks)
+    res = run("status", "--db", f"sqlite:///{tmp_path / 'd' / 'jointscope.db'}", "--json")
+    assert res.returncode == 0 and json.loads(res.stdout)["robots"][0]["robot"] == "twin-1"
+    res = run("demo", "--out", str(tmp_path / "e"), "--fault", "wrist_wear")
+    assert res.returncode == 2 and "--fault" in res.stderr
