@@ -267,21 +267,20 @@ def demo(
                       f"{a['confidence']:.2f}",
                       "—" if to_alarm is None else ("now" if to_alarm == 0 else f"{to_alarm:.0f}"))
 
-    with Live(table, console=out, transient=False, auto_refresh=False,
-              redirect_stdout=False) as live:
-        def on_week(a: dict) -> None:
-            if not json_out:
-                add_row(a)
-                live.refresh()
-
-        rows = run_demo(out_dir, weeks=weeks, fault=fault, on_week=on_week)
     if json_out:
+        rows = run_demo(out_dir, weeks=weeks, fault=fault)
         out.print_json(json.dumps({"weeks": [{k: r[k] for k in (
             "week", "fault_level", "level", "score", "located_joint", "confidence",
             "to_alarm_days", "test")} for r in rows]}))
-    else:
-        out.print(f"database: {out_dir / 'jointscope.db'}  (jointscope status --db "
-                  f"sqlite:///{out_dir / 'jointscope.db'})")
+        return
+    with Live(table, console=out, auto_refresh=False) as live:
+        def on_week(a: dict) -> None:
+            add_row(a)
+            live.refresh()
+
+        run_demo(out_dir, weeks=weeks, fault=fault, on_week=on_week)
+    out.print(f"database: {out_dir / 'jointscope.db'}  (jointscope status --db "
+              f"sqlite:///{out_dir / 'jointscope.db'})")
 
 
 db_app = typer.Typer(help="The maintenance database (SQLite file or PostgreSQL URL).",
