@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from jointscope.errors import ConfigError
 
@@ -21,3 +22,15 @@ def read_toml(path: str | Path, kind: str) -> dict[str, Any]:
         raise ConfigError(f"{kind} file not found: {path}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+
+
+T = TypeVar("T")
+
+
+def load_toml(path: str | Path, kind: str, build: Callable[[Mapping[str, Any]], T]) -> T:
+    """Read a TOML file and build an object from it; every ConfigError names the file."""
+    data = read_toml(path, kind)
+    try:
+        return build(data)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from jointscope.config import read_toml
+from jointscope.config import load_toml
 from jointscope.errors import ConfigError
 from jointscope.signal._spectra import overlap_samples, samples_needed
 from jointscope.signal.hilbert import METHODS, WORK_FORMS
@@ -147,11 +147,7 @@ class TestPlan:
     @classmethod
     def from_toml(cls, path: str | Path) -> TestPlan:
         """Load a plan file; errors name the file and the key."""
-        data = read_toml(path, "plan")
-        try:
-            return cls.from_dict(data)
-        except ConfigError as exc:
-            raise ConfigError(f"{path}: {exc}") from None
+        return load_toml(path, "plan", cls.from_dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict (JSON/TOML-ready; an open band top is written "nyquist")."""

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from jointscope.config import read_toml
+from jointscope.config import load_toml
 from jointscope.errors import ConfigError
 
 
@@ -148,11 +148,7 @@ class RobotSpec:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> RobotSpec:
-        data = read_toml(path, "robot spec")
-        try:
-            return cls.from_dict(data)
-        except ConfigError as exc:
-            raise ConfigError(f"{path}: {exc}") from None
+        return load_toml(path, "robot spec", cls.from_dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {

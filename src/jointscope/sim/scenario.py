@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from jointscope.config import read_toml
+from jointscope.config import load_toml
 from jointscope.errors import ConfigError
 from jointscope.plan import TestPlan
 from jointscope.recording import Recording
@@ -154,11 +154,7 @@ class Scenario:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Scenario:
-        data = read_toml(path, "scenario")
-        try:
-            return cls.from_dict(data)
-        except ConfigError as exc:
-            raise ConfigError(f"{path}: {exc}") from None
+        return load_toml(path, "scenario", cls.from_dict)
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """A copy with dotted keys replaced: ``{"faults.elbow_friction": 0.2, "seed": 3}``."""
