@@ -279,6 +279,7 @@ def demo(
             live.refresh()
 
         run_demo(out_dir, weeks=weeks, fault=fault, on_week=on_week)
+    out.print()
     out.print(f"database: {out_dir / 'jointscope.db'}  (jointscope status --db "
               f"sqlite:///{out_dir / 'jointscope.db'})")
 
