@@ -336,6 +336,10 @@ def ingest(
     files: Annotated[list[Path], typer.Argument(help="Recordings to analyse and store.")],
     robot: Annotated[str, typer.Option("--robot", help="Robot id.")],
     plan_file: Annotated[Path | None, typer.Option("--plan", help="Test plan TOML.")] = None,
+    new_config: Annotated[
+        bool, typer.Option("--new-config", help="Accept a test configuration that has no "
+                           "baseline yet (its healthy tests).")
+    ] = False,
     db: DbOption = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
 ) -> None:
@@ -359,7 +363,7 @@ def ingest(
         task = progress.add_task("ingesting", total=len(files))
         for path in files:
             try:
-                test_id = ingest_file(store, robot, path, plan)
+                test_id = ingest_file(store, robot, path, plan, new_config=new_config)
                 assessment = store.assess(test_id)
                 done.append({"file": str(path), "test": test_id,
                              "level": None if assessment is None else assessment["level"],

@@ -143,3 +143,20 @@ def test_two_processes_ingest_at_once(store):
         assert p.returncode == 0, err
         assert out.count("stored") == 3
     assert count_tests(store)[0] == 6
+
+
+def test_configuration_without_baseline_is_refused_once_a_baseline_exists(store, recordings,
+                                                                          tmp_path):
+    ids = [ingest_file(store, "twin-1", p) for p in recordings[:2]]
+    store.set_baseline("twin-1", ids)
+    assert store.assess(ids[1])["level"] in "OSHE"
+    from jointscope.sim.scenario import Scenario
+
+    elbow = tmp_path / "elbow.h5"
+    io.write(Scenario(seed=9).with_overrides({"test.excited": "elbow"}).simulate(), elbow)
+    before = count_tests(store)
+    with pytest.raises(StoreError, match="differs from every baseline"):
+        ingest_file(store, "twin-1", elbow)
+    assert count_tests(store) == before
+    ingest_file(store, "twin-1", elbow, new_config=True)
+    assert count_tests(store)[0] == before[0] + 1

@@ -46,7 +46,7 @@ def run_demo(out_dir: Path, weeks: int = 12, fault: str = "shoulder_friction",
         rec = scenario.simulate(repeat_index=index)
         path = tmp / f"test_{index:03d}.h5"
         io.write(rec, path)
-        return store.ingest("twin-1", analyze(rec), path.read_bytes())
+        return store.ingest("twin-1", analyze(rec), path.read_bytes(), new_config=index < 5)
 
     baseline_ids = [ingest(base, i) for i in range(5)]
     store.set_baseline("twin-1", baseline_ids)

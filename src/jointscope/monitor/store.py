@@ -175,11 +175,15 @@ class Store:
 
     # -- tests -------------------------------------------------------------------------------
 
-    def ingest(self, robot_id: str, result: TestResult, recording_bytes: bytes) -> int:
+    def ingest(self, robot_id: str, result: TestResult, recording_bytes: bytes,
+               *, new_config: bool = False) -> int:
         """Store an analysed test with its recording, in one transaction; returns its id.
 
         StoreError (and nothing written) for an unknown robot, sensors not in its spec, an
-        excited joint it does not have, or a recording stored for it before.
+        excited joint it does not have, a recording stored for it before, or — once the
+        robot has a baseline — a test configuration (excited joint, posture, plan) that no
+        baseline of the robot has, unless ``new_config`` (the healthy tests of a new
+        configuration, to build its baseline from).
         """
         spec = self.robot(robot_id)
         unknown = [name for name in result.channels if name not in spec.sensor_names]
@@ -198,6 +202,17 @@ class Store:
         recorded_at = datetime.fromisoformat(recorded) if isinstance(recorded, str) else now
         if recorded_at.tzinfo is None:
             recorded_at = recorded_at.replace(tzinfo=UTC)
+        key = config_key(excited, posture, plan)
+        if not new_config:
+            with Session(self.engine) as s:
+                keys = set(s.scalars(select(BaselineRow.config_key).where(
+                    BaselineRow.robot_id == robot_id)))
+            if keys and key not in keys:
+                raise StoreError(
+                    f"the test configuration of this recording ({excited} excited, posture "
+                    f"{posture:g}°, its plan) differs from every baseline of robot "
+                    f"{robot_id!r}; ingest its healthy tests with --new-config and set a "
+                    "baseline for it first")
         try:
             with Session(self.engine) as s, s.begin():
                 sensors = {r.name: r.id for r in s.scalars(
@@ -207,7 +222,7 @@ class Store:
                                        data=recording_bytes))
                 test = TestRow(robot_id=robot_id, recorded_at=recorded_at, ingested_at=now,
                                excited_joint=excited, posture=posture,
-                               config_key=config_key(excited, posture, plan),
+                               config_key=key,
                                plan=json.dumps(plan), recording_sha256=sha,
                                meta=json.dumps(meta), warnings=json.dumps(list(result.warnings)))
                 s.add(test)
@@ -469,7 +484,8 @@ def _baseline_from(data: bytes) -> Baseline:
                     n_tests=int(z["n_tests"]))
 
 
-def ingest_file(store: Store, robot_id: str, path: str | Path, plan=None) -> int:
+def ingest_file(store: Store, robot_id: str, path: str | Path, plan=None,
+                new_config: bool = False) -> int:
     """Read a recording file, analyse it with ``plan`` and store it; returns the test id."""
     from jointscope import io
     from jointscope.analysis import analyze
@@ -480,4 +496,4 @@ def ingest_file(store: Store, robot_id: str, path: str | Path, plan=None) -> int
     except OSError as exc:
         raise StoreError(f"cannot read {path}: {exc.strerror}") from None
     recording = io.read(path)
-    return store.ingest(robot_id, analyze(recording, plan), data)
+    return store.ingest(robot_id, analyze(recording, plan), data, new_config=new_config)
