@@ -53,6 +53,9 @@ def test_localisation_along_the_chain():
     elbow = locate(joints, links, [1.1, 1.2, 6.0, 7.0], LIM)
     assert elbow.joint == "elbow"
     assert elbow.jumps["elbow"] == pytest.approx(4.8)
+    # A distal fault disturbs the proximal sensors too; the rise across the elbow decides.
+    both = locate(joints, links, [4.0, 3.4, 7.5, 4.7], LIM)
+    assert both.joint == "elbow" and both.jumps["shoulder"] == pytest.approx(4.0)
     healthy = locate(joints, links, [0.8, 1.0, 1.1, 0.9], LIM)
     assert healthy.joint is None and healthy.confidence == 0.0
     with pytest.raises(ValueError, match="chain order"):

@@ -15,9 +15,14 @@ outlying test — and the projected time to the alert and alarm limits comes wit
 uncertainty from the spread of the pairwise slopes.
 
 Localisation follows the kinematic chain (thesis §4.5.3): with the sensors in chain order and
-each joint between the sensors before and after it, the degraded joint is the one across
-which the score jumps most (first distal sensor minus last proximal sensor; the base counts as
-zero), if that jump is significant.
+each joint between the sensors before and after it, the jump across a joint is the first
+distal sensor's score minus the last proximal sensor's (the base counts as zero). The
+degraded joint is the **most distal joint with a significant jump**. DESIGN.md asks for the
+largest jump; but a fault changes the whole arm's dynamics, the proximal sensors too, while
+the rise *across* the faulty joint is its signature — "if the distal FRF were classified as
+more nonlinear than the proximal FRF … a significant nonlinear effect exists across the elbow
+joint drive" (thesis §4.5.3). On the twin, elbow friction raises A's score as much as the
+elbow jump; the largest-jump rule then blames the shoulder (validation.md).
 """
 
 from __future__ import annotations
@@ -173,10 +178,10 @@ def locate(
             continue
         before = proximal[-1] if proximal.size else 0.0  # the base counts as zero change
         jumps[name] = float(distal[0] - before)
-    if not jumps:
-        return Location(joint=None, jumps={}, confidence=0.0)
-    best = max(jumps, key=jumps.get)
-    positive = sum(v for v in jumps.values() if v > 0)
-    if jumps[best] < limits.min_jump or positive <= 0:
+    significant = [name for name in joint_order
+                   if name in jumps and jumps[name] >= limits.min_jump]
+    if not significant:
         return Location(joint=None, jumps=jumps, confidence=0.0)
+    best = significant[-1]  # the most distal
+    positive = sum(v for v in jumps.values() if v > 0)
     return Location(joint=best, jumps=jumps, confidence=jumps[best] / positive)
