@@ -126,15 +126,20 @@ def half_power_band(f: np.ndarray, G: np.ndarray, band: Band | None = None) -> n
     """Boolean mask (..., n_freq) of the contiguous run around the peak of |G| in the band
     where |G| >= peak/√2 — the FRF's half-power band."""
     inband = band_mask(f, band)
-    mag = np.where(inband & np.isfinite(G), np.abs(G), -np.inf)
+    lines = np.flatnonzero(inband)
+    lo, hi = lines[0], lines[-1] + 1  # a band is a contiguous run of lines
+    sub = np.asarray(G)[..., lo:hi]
+    mag = np.where(np.isfinite(sub), np.abs(sub), -np.inf)
     peak_idx = np.argmax(mag, axis=-1)
     peak = np.take_along_axis(mag, peak_idx[..., None], axis=-1)
     above = mag >= peak / np.sqrt(2.0)
-    idx = np.arange(f.size)
+    idx = np.arange(hi - lo)
     # The run is bounded by the nearest lines below the threshold on either side of the peak.
     below_left = np.where(~above & (idx <= peak_idx[..., None]), idx, -1).max(axis=-1)
-    below_right = np.where(~above & (idx >= peak_idx[..., None]), idx, f.size).min(axis=-1)
-    return (idx > below_left[..., None]) & (idx < below_right[..., None])
+    below_right = np.where(~above & (idx >= peak_idx[..., None]), idx, hi - lo).min(axis=-1)
+    region = np.zeros(sub.shape[:-1] + (f.size,), dtype=bool)
+    region[..., lo:hi] = (idx > below_left[..., None]) & (idx < below_right[..., None])
+    return region
 
 
 @dataclass(frozen=True)
