@@ -29,7 +29,8 @@ app = typer.Typer(
         "  jointscope demo\n\n"
         "  jointscope analyze test.h5 --json\n\n"
         "  jointscope analyze arm.dat --sample-rate 125 --set frf.nperseg=256\n\n"
-        "  jointscope simulate examples/healthy.toml -o test.h5 --repeat 5"
+        "  jointscope simulate examples/healthy.toml -o test.h5 --repeat 5\n\n"
+        "  jointscope ingest week*.h5 --robot twin-1 && jointscope status"
     ),
     no_args_is_help=True,
     add_completion=False,

@@ -46,7 +46,7 @@ from typing import Any
 
 from jointscope.config import load_toml
 from jointscope.errors import ConfigError
-from jointscope.signal._spectra import overlap_samples, samples_needed
+from jointscope.signal import overlap_samples, samples_needed
 from jointscope.signal.hilbert import METHODS, WORK_FORMS
 
 

@@ -4,6 +4,7 @@ This package imports only numpy and scipy, so it can be used anywhere without pu
 plotting, database or web libraries.
 """
 
+from jointscope.signal._spectra import overlap_samples, samples_needed
 from jointscope.signal.excitation import SweepCheck, band_noise, stepped_sine, sweep, sweep_check
 from jointscope.signal.frf import FRF, FRF_FORMS, convert_form, estimate_frf
 from jointscope.signal.hilbert import hilbert_frf
@@ -30,9 +31,11 @@ __all__ = [
     "estimate_frf",
     "hilbert_frf",
     "npr",
+    "overlap_samples",
     "peak_ratio",
     "ratio_db",
     "rms_ratio",
+    "samples_needed",
     "shape_moments",
     "stepped_sine",
     "sweep",

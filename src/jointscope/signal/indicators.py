@@ -137,7 +137,7 @@ def half_power_band(f: np.ndarray, G: np.ndarray, band: Band | None = None) -> n
     # The run is bounded by the nearest lines below the threshold on either side of the peak.
     below_left = np.where(~above & (idx <= peak_idx[..., None]), idx, -1).max(axis=-1)
     below_right = np.where(~above & (idx >= peak_idx[..., None]), idx, hi - lo).min(axis=-1)
-    region = np.zeros(sub.shape[:-1] + (f.size,), dtype=bool)
+    region = np.zeros((*sub.shape[:-1], f.size), dtype=bool)
     region[..., lo:hi] = (idx > below_left[..., None]) & (idx < below_right[..., None])
     return region
 
