@@ -159,3 +159,33 @@ def test_demo_json(tmp_path):
     assert res.returncode == 0 and json.loads(res.stdout)["robots"][0]["robot"] == "twin-1"
     res = run("demo", "--out", str(tmp_path / "e"), "--fault", "wrist_wear")
     assert res.returncode == 2 and "--fault" in res.stderr
+
+
+@pytest.mark.parametrize(("kind", "suffix"), [("sweep", ".csv"), ("stepped", ".json"),
+                                              ("noise", ".npy")])
+def test_excitation_tables(tmp_path, kind, suffix):
+    out = tmp_path / f"x{suffix}"
+    res = run("excitation", kind, "-o", str(out), "--json")
+    assert res.returncode == 0, res.stderr
+    report = json.loads(res.stdout)
+    assert report["samples"] > 0 and "ripple_db" in report
+    import numpy as np
+
+    if suffix == ".csv":
+        table = np.loadtxt(out, delimiter=",", skiprows=1)
+        assert table.shape == (4250, 2) and abs(table[:, 1]).max() <= 0.5 + 1e-9
+    elif suffix == ".json":
+        assert json.loads(out.read_text())["sample_rate"] == 125.0
+    else:
+        assert np.load(out).size == 4250
+
+
+def test_excitation_check_warns_of_dropouts_and_bad_input(tmp_path):
+    res = run("excitation", "sweep", "-o", str(tmp_path / "s.csv"), "--nperseg", "1024")
+    assert res.returncode == 0 and "drops" in res.stderr
+    res = run("excitation", "chirp", "-o", str(tmp_path / "s.csv"))
+    assert res.returncode == 2 and "sweep, stepped or noise" in res.stderr
+    res = run("excitation", "sweep", "-o", str(tmp_path / "s.txt"))
+    assert res.returncode == 2 and ".csv" in res.stderr
+    res = run("excitation", "sweep", "-o", str(tmp_path / "s.csv"), "--f-high", "80")
+    assert res.returncode == 2 and "Nyquist" in res.stderr

@@ -285,6 +285,82 @@ def demo(
               f"sqlite:///{out_dir / 'jointscope.db'})")
 
 
+@app.command()
+@friendly_errors
+def excitation(
+    kind: Annotated[str, typer.Argument(help="sweep, stepped or noise.")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Command table: .csv, .json "
+                                         "or .npy.")],
+    sample_rate: Annotated[float, typer.Option("--sample-rate", help="Controller rate [Hz].")
+                           ] = 125.0,
+    duration: Annotated[float, typer.Option("--duration", help="Sweep cycle or noise length "
+                                            "[s].")] = 30.0,
+    f_low: Annotated[float, typer.Option("--f-low", help="[Hz]")] = 0.0,
+    f_high: Annotated[float, typer.Option("--f-high", help="[Hz]")] = 60.0,
+    amplitude: Annotated[float, typer.Option("--amplitude", help="Peak (sweep, stepped) or "
+                                             "RMS (noise) [V].")] = 0.5,
+    mode: Annotated[str, typer.Option("--mode", help="Sweep: up or up-down.")] = "up-down",
+    samples: Annotated[int, typer.Option("--samples", help="Length of the table.")] = 4250,
+    steps: Annotated[int, typer.Option("--steps", help="Stepped sine: number of steps.")] = 20,
+    dwell: Annotated[float, typer.Option("--dwell", help="Stepped sine: seconds per step.")
+                     ] = 2.0,
+    seed: Annotated[int, typer.Option("--seed", help="Noise: random seed.")] = 0,
+    nperseg: Annotated[int, typer.Option("--nperseg", help="Block length the check assumes.")
+                       ] = 512,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the check as JSON.")] = False,
+) -> None:
+    """Write the excitation table a robot controller plays, and check its spectrum.
+
+    The check reports the excitation's PSD flatness over the band for the FRF block setup
+    (thesis §5.2) and warns of drop-outs. Example:
+
+      jointscope excitation sweep -o sweep.csv --f-high 60 --duration 30 --mode up-down
+    """
+    import numpy as np
+
+    from jointscope.signal import band_noise, stepped_sine, sweep, sweep_check
+
+    fs = sample_rate
+    if kind == "sweep":
+        x = sweep(fs, duration, f_low=f_low, f_high=f_high, amplitude=amplitude, mode=mode,
+                  cycles=samples / fs / duration)
+    elif kind == "stepped":
+        freqs = np.linspace(max(f_low, f_high / steps), f_high, steps)
+        x = stepped_sine(fs, freqs, dwell, amplitude=amplitude)
+    elif kind == "noise":
+        x = band_noise(fs, samples / fs, f_low=f_low, f_high=f_high, amplitude=amplitude,
+                       rng=np.random.default_rng(seed))
+    else:
+        raise ConfigError(f"excitation kind must be sweep, stepped or noise, got {kind!r}")
+    suffix = output.suffix.lower()
+    t = np.arange(x.size) / fs
+    if suffix == ".csv":
+        np.savetxt(output, np.column_stack([t, x]), delimiter=",", header="t_s,command_V",
+                   comments="", fmt="%.10g")
+    elif suffix == ".json":
+        output.write_text(json.dumps({"sample_rate": fs, "unit": "V", "kind": kind,
+                                      "command": x.tolist()}))
+    elif suffix == ".npy":
+        np.save(output, x)
+    else:
+        raise ConfigError(f"output must end in .csv, .json or .npy, got {output.name}")
+    noverlap = int(np.floor(0.2 * nperseg))
+    band = (max(f_low, fs / nperseg), min(f_high, fs / 2))
+    check = sweep_check(x, fs, nperseg, noverlap, band=band,
+                        discard=0)
+    report = {"file": str(output), "samples": int(x.size), "band_hz": list(check.band),
+              "ripple_db": round(check.ripple_db, 2), "flatness": round(check.flatness, 3),
+              "dropouts_hz": check.dropouts, "warnings": check.warnings}
+    if json_out:
+        out.print_json(json.dumps(report))
+        return
+    out.print(f"{kind}: {x.size} samples at {fs:g} Hz written to {output}; over "
+              f"{check.band[0]:.3g}–{check.band[1]:.3g} Hz with {nperseg}-sample blocks: "
+              f"ripple {check.ripple_db:.1f} dB, flatness {check.flatness:.2f}")
+    for w in check.warnings:
+        err.print(f"warning: {w}", markup=False, highlight=False)
+
+
 db_app = typer.Typer(help="The maintenance database (SQLite file or PostgreSQL URL).",
                      no_args_is_help=True)
 robot_app = typer.Typer(help="Robots known to the maintenance database.", no_args_is_help=True)
