@@ -54,3 +54,25 @@ def test_truncated_and_wrong_files(tmp_path):
         io.read(binary, sample_rate=1.0)
     with pytest.raises(FormatError, match="unknown format"):
         io.read(good, format="uff")
+
+
+def test_table_sidecar(tmp_path):
+    path = tmp_path / "log.csv"
+    path.write_text("1,0.5,0.1\n2,0.4,0.2\n3,0.3,0.3\n")
+    (tmp_path / "log.csv.toml").write_text(
+        'sample_rate = 50.0\n[metadata]\nrobot = "r1"\n'
+        '[[channels]]\nname = "u"\nrole = "excitation"\nunit = "V"\n'
+        '[[channels]]\nname = "A"\nquantity = "acceleration"\nfull_scale = 2.5\n'
+        '[[channels]]\nname = "enc"\nrole = "auxiliary"\nquantity = "angle"\n')
+    rec = io.read(path)
+    assert rec.sample_rate == 50.0 and rec.names == ["u", "A", "enc"]
+    assert [c.role for c in rec.channels] == ["excitation", "response", "auxiliary"]
+    assert rec.channel("A").full_scale == 2.5 and rec.channel("enc").quantity == "angle"
+    assert rec.metadata["robot"] == "r1"
+    assert io.read(path, sample_rate=10.0).sample_rate == 10.0  # arguments win
+    (tmp_path / "log.csv.toml").write_text("sample_rate = 50.0\nrate = 3\n")
+    with pytest.raises(FormatError, match="unknown key 'rate'"):
+        io.read(path)
+    (tmp_path / "log.csv.toml").write_text('sample_rate = 5.0\n[[channels]]\nname = "u"\n')
+    with pytest.raises(FormatError, match="3 columns but its sidecar describes 1"):
+        io.read(path)

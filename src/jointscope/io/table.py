@@ -4,16 +4,38 @@ A table carries no sample rate and no channel roles, so the caller gives them::
 
     read("robot_arm.dat", sample_rate=1.0, roles=["excitation", "response"])
 
-An optional first line of column names is used as channel names. Without ``roles`` the
-first column is the excitation and the others are responses.
+or a sidecar file beside it, named after the whole file name plus ``.toml`` or ``.json``
+(``robot_arm.dat.toml``)::
+
+    sample_rate = 125.0
+    [metadata]
+    robot = "r1"
+    [[channels]]            # one per column, in order; every key but name optional
+    name = "u"
+    role = "excitation"
+    quantity = "velocity_command"
+    unit = "V"
+    [[channels]]
+    name = "A"
+    role = "response"
+    quantity = "acceleration"
+    unit = "V"
+    location = "link1@0.1m"
+    full_scale = 2.5
+
+Arguments override the sidecar. An optional first line of column names is used as channel
+names. Without roles the first column is the excitation and the others are responses.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import json
+import tomllib
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -74,6 +96,35 @@ def _load(path: Path) -> tuple[list[str] | None, np.ndarray]:
     return header, data
 
 
+_SIDECAR_KEYS = {"sample_rate", "channels", "metadata"}
+_CHANNEL_KEYS = {"name", "role", "quantity", "unit", "location", "full_scale"}
+
+
+def sidecar(path: Path) -> dict[str, Any] | None:
+    """The sidecar of a table (``FILE.toml`` or ``FILE.json``), checked; None if none."""
+    for suffix, loader in ((".toml", tomllib.loads), (".json", json.loads)):
+        side = path.with_name(path.name + suffix)
+        if side.is_file():
+            try:
+                data = loader(side.read_text(encoding="utf-8"))
+            except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+                raise FormatError(f"{side}: not valid {suffix[1:].upper()}: {exc}") from None
+            if not isinstance(data, dict):
+                raise FormatError(f"{side}: must hold a table of keys")
+            for key in data:
+                if key not in _SIDECAR_KEYS:
+                    raise FormatError(f"{side}: unknown key {key!r}; expected "
+                                      f"{', '.join(sorted(_SIDECAR_KEYS))}")
+            for i, ch in enumerate(data.get("channels", [])):
+                if not isinstance(ch, dict) or "name" not in ch:
+                    raise FormatError(f"{side}: channels[{i}] needs a 'name'")
+                bad = set(ch) - _CHANNEL_KEYS
+                if bad:
+                    raise FormatError(f"{side}: unknown key channels[{i}].{sorted(bad)[0]}")
+            return data
+    return None
+
+
 def read(
     path: Path,
     *,
@@ -97,14 +148,37 @@ def read(
         Per column; names default to the header or to ``ch0, ch1, ...``; quantities default to
         "command" for the excitation and "acceleration" for responses.
     """
+    path = Path(path)
+    side = sidecar(path) or {}
+    cols = side.get("channels", [])
+    sample_rate = sample_rate if sample_rate is not None else side.get("sample_rate")
     if sample_rate is None:
         raise FormatError(
-            f"{Path(path).name}: a plain table has no sample rate; give it (--sample-rate)"
+            f"{path.name}: a plain table has no sample rate; give it (--sample-rate) or "
+            f"in a sidecar {path.name}.toml"
         )
-    header, data = _load(Path(path))
+    header, data = _load(path)
     n_cols = data.shape[1]
-    roles = list(roles) if roles else ["excitation"] + ["response"] * (n_cols - 1)
-    names = list(names) if names else (header or [f"ch{i}" for i in range(n_cols)])
+    if cols and len(cols) != n_cols:
+        raise FormatError(f"{path.name} has {n_cols} columns but its sidecar describes "
+                          f"{len(cols)} channels")
+
+    def from_side(key: str, default):
+        if not cols:
+            return None
+        return [c.get(key, d) for c, d in zip(cols, default, strict=True)]
+
+    default_roles = ["excitation"] + ["response"] * (n_cols - 1)
+    roles = list(roles) if roles else (from_side("role", default_roles) or default_roles)
+    names = list(names) if names else (from_side("name", [""] * n_cols)
+                                       or header or [f"ch{i}" for i in range(n_cols)])
+    if quantities is None and cols:
+        quantities = from_side("quantity", ["command" if r == "excitation" else
+                                            "acceleration" for r in roles])
+    if units is None and cols:
+        units = from_side("unit", [""] * n_cols)
+    locations = from_side("location", [""] * n_cols) or [""] * n_cols
+    full_scales = from_side("full_scale", [None] * n_cols) or [None] * n_cols
     for label, seq in (("roles", roles), ("names", names), ("quantities", quantities),
                        ("units", units)):
         if seq is not None and len(seq) != n_cols:
@@ -116,11 +190,14 @@ def read(
         quantities = ["command" if r == "excitation" else "acceleration" for r in roles]
     units = list(units) if units else [""] * n_cols
     try:
-        channels = tuple(Channel(name=n, role=r, quantity=q, unit=u)
-                         for n, r, q, u in zip(names, roles, quantities, units, strict=True))
-        return Recording(channels, data.T, float(sample_rate), {"source": str(path)})
-    except RecordingError as exc:
-        raise FormatError(f"{Path(path).name}: {exc}") from None
+        channels = tuple(Channel(name=n, role=r, quantity=q, unit=u, location=loc,
+                                 full_scale=fsc)
+                         for n, r, q, u, loc, fsc in zip(names, roles, quantities, units,
+                                                         locations, full_scales, strict=True))
+        meta = {"source": str(path), **dict(side.get("metadata", {}))}
+        return Recording(channels, data.T, float(sample_rate), meta)
+    except (RecordingError, TypeError) as exc:
+        raise FormatError(f"{path.name}: {exc}") from None
 
 
 def write(recording: Recording, path: Path) -> None:
