@@ -125,12 +125,29 @@ def _analyze_chunk(x, y, sample_rate, plan, form) -> BatchResult:
     if not np.all(keep):
         frf = FRF(frf.f[keep], frf.values[..., keep], frf.coherence[..., keep], frf.form,
                   frf.estimator, frf.n_blocks)
+    nyquist = sample_rate / 2
+    return hilbert_check(frf, plan, nyquist=nyquist, drop_last=frf.f[-1] == nyquist)
+
+
+def hilbert_check(frf: FRF, plan: TestPlan | None = None, *, nyquist: float | None = None,
+                  drop_last: bool = False) -> BatchResult:
+    """HTF and indicators of FRFs, measured here or by other software (e.g. read from UFF).
+
+    Unexcited low lines are filled first when the FRF has a coherence; ``drop_last`` leaves
+    the last line out of the indicators (the Nyquist line of an even block has no phase).
+    Band tops open to "nyquist" end at ``nyquist`` (default: the last line).
+    """
+    plan = plan or TestPlan()
+    form = frf.form
     # The indicators compare H with the conditioned G: the filled lines carry no data.
-    G, n_filled = fill_low_frequency(frf.f, frf.values, frf.coherence, form=form,
-                                     min_coherence=plan.hilbert.low_fill_coherence)
+    if frf.coherence is not None:
+        G, n_filled = fill_low_frequency(frf.f, frf.values, frf.coherence, form=form,
+                                         min_coherence=plan.hilbert.low_fill_coherence)
+    else:
+        G, n_filled = np.asarray(frf.values), np.zeros(np.shape(frf.values)[:-1], int)
     htf = hilbert_frf(frf.f, G, form=form, method=plan.hilbert.method,
                       **plan.hilbert.options())
-    bands = plan.resolved_bands(sample_rate / 2)
+    bands = plan.resolved_bands(float(frf.f[-1]) if nyquist is None else nyquist)
     for name, (lo, hi) in bands.items():
         if not np.any((frf.f >= lo) & (frf.f <= hi) & (frf.f > 0)):
             raise SignalError(
@@ -141,7 +158,7 @@ def _analyze_chunk(x, y, sample_rate, plan, form) -> BatchResult:
     # construction (no phase): neither enters the indicators.
     lines = np.arange(frf.f.size)
     valid = lines >= n_filled[..., None] + (frf.f[0] == 0)
-    if frf.f[-1] == sample_rate / 2:
+    if drop_last:
         valid = valid & (lines < frf.f.size - 1)
     indicators = compute_indicators(frf.f, G, htf, bands, form=form,
                                     work_form=plan.hilbert.work_form, valid=valid)

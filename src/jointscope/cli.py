@@ -169,8 +169,13 @@ def analyze(
             options["roles"] = [r.strip() for r in roles.split(",")]
     elif sample_rate is not None or roles:
         raise ConfigError("--sample-rate and --roles apply to plain tables only")
-    recording = io.read(file, format=fmt, **options)
-    result = run(recording, plan, excitation=excitation)
+    obj = io.read(file, format=fmt, **options)
+    from jointscope.signal.frf import FRF
+
+    if isinstance(obj, FRF):  # FRFs measured by other software: the Hilbert check alone
+        _print_frf_check(file, obj, plan, json_out)
+        return
+    result = run(obj, plan, excitation=excitation)
     if json_out:
         out.print_json(json.dumps(result.to_dict()))
         return
@@ -532,6 +537,38 @@ def history(
     table.add_column("value", justify="right")
     for t, v in rows:
         table.add_row(str(t), "—" if v is None else f"{v:.4f}")
+    out.print(table)
+
+
+def _print_frf_check(file: Path, frf, plan, json_out: bool) -> None:
+    import numpy as np
+
+    from jointscope.analysis import hilbert_check
+
+    batch = hilbert_check(frf, plan)
+    n = 1 if np.ndim(frf.values) == 1 else np.shape(frf.values)[0]
+    names = [f"frf{i}" for i in range(n)]
+
+    def value(key: str, i: int) -> float | None:
+        v = float(np.atleast_1d(batch.indicators[key])[i])
+        return v if np.isfinite(v) else None
+
+    if json_out:
+        out.print_json(json.dumps({"source": str(file), "form": frf.form,
+                                   "df": float(frf.f[1] - frf.f[0]),
+                                   "channels": {nm: {"indicators": {k: value(k, i) for k in
+                                                                    batch.indicators},
+                                                     "warnings": []}
+                                                for i, nm in enumerate(names)}}))
+        return
+    table = Table(title=f"{file.name}: Hilbert check of {n} FRF(s), {frf.form}, "
+                        f"{frf.f.size} lines to {frf.f[-1]:g} Hz", title_justify="left")
+    table.add_column("FRF")
+    keys = [k for k, _ in SUMMARY_KEYS if k in batch.indicators]
+    for k in keys:
+        table.add_column(dict(SUMMARY_KEYS)[k], justify="right")
+    for i, nm in enumerate(names):
+        table.add_row(nm, *("—" if value(k, i) is None else f"{value(k, i):.3f}" for k in keys))
     out.print(table)
 
 

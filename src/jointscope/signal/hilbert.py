@@ -69,7 +69,7 @@ def _grid(f: np.ndarray) -> _Grid:
     if not np.allclose(np.diff(f), df, rtol=1e-6, atol=0):
         raise SignalError("Hilbert transform needs uniformly spaced frequency lines")
     for shift, padded in ((0.0, False), (1.0, True), (0.5, False)):
-        if abs(f[0] - shift * df) <= 1e-6 * df:
+        if abs(f[0] - shift * df) <= 1e-4 * df:  # files store ~6 significant digits
             return _Grid(float(df), 0.0 if padded else shift, padded)
     raise SignalError(
         f"frequency lines must start at 0, at df/2 or at df (df = {df:g} Hz), "
