@@ -53,7 +53,9 @@ def test_truncated_and_wrong_files(tmp_path):
     with pytest.raises(FormatError, match="binary"):
         io.read(binary, sample_rate=1.0)
     with pytest.raises(FormatError, match="unknown format"):
-        io.read(good, format="uff")
+        io.read(good, format="matlab")
+    with pytest.raises(FormatError):
+        io.read(good, format="uff")  # an HDF5 file forced through the UFF reader
 
 
 def test_table_sidecar(tmp_path):
