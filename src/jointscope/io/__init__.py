@@ -12,12 +12,13 @@ from types import ModuleType
 from typing import Any
 
 from jointscope.errors import FormatError
-from jointscope.io import hdf5, table, uff
+from jointscope.io import hdf5, mcap_ros2, table, uff
 
 #: Format name → module. Order matters for detection: content checks come first.
-FORMATS: dict[str, ModuleType] = {"hdf5": hdf5, "uff": uff, "table": table}
+FORMATS: dict[str, ModuleType] = {"hdf5": hdf5, "mcap": mcap_ros2, "uff": uff, "table": table}
 EXTENSIONS: dict[str, str] = {
     ".h5": "hdf5", ".hdf5": "hdf5", ".jsr": "hdf5", ".uff": "uff", ".unv": "uff",
+    ".mcap": "mcap",
     ".csv": "table", ".txt": "table", ".dat": "table", ".tsv": "table",
 }
 
