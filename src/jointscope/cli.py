@@ -150,8 +150,16 @@ def analyze(
     excitation: Annotated[
         str | None, typer.Option("--excitation", help="Excitation channel if several.")
     ] = None,
+    mapping_file: Annotated[
+        Path | None,
+        typer.Option("--mapping", help="ROS 2 MCAP: TOML of channel = {topic, field, ...}."),
+    ] = None,
 ) -> None:
     """Analyse a recording: FRF, Hilbert transform and indicators per response channel.
+
+    Reads native .h5, plain tables (with --sample-rate or a FILE.toml sidecar), UFF 58
+    (.uff: time histories, or FRFs for the Hilbert check alone) and ROS 2 .mcap (with
+    --mapping, a TOML table per channel: topic, field, index, role, quantity, unit).
 
     Prints a table (coherence, rms_ratio over the full band and 0-30 Hz, the 20·log10|H/G|
     extremes over 10-20 Hz, peak ratio and noncausal power ratio) and the warnings;
@@ -167,6 +175,14 @@ def analyze(
         options["sample_rate"] = sample_rate
         if roles:
             options["roles"] = [r.strip() for r in roles.split(",")]
+    elif fmt == "mcap":
+        from jointscope.config import read_toml
+
+        if mapping_file is None:
+            raise ConfigError("a ROS 2 recording needs --mapping MAPPING.toml (channel = "
+                              "{topic = ..., field = ...})")
+        options["mapping"] = read_toml(mapping_file, "mapping")
+        options["sample_rate"] = sample_rate
     elif sample_rate is not None or roles:
         raise ConfigError("--sample-rate and --roles apply to plain tables only")
     obj = io.read(file, format=fmt, **options)

@@ -102,3 +102,24 @@ def test_mcap_errors(tmp_path):
     fake.write_bytes(b"\x89MCAP0\r\n" + bytes(range(256)) * 4)
     with pytest.raises(FormatError):
         io.read(fake, mapping=MAPPING)
+
+
+def test_cli_analyze_mcap_with_mapping(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    path = tmp_path / "test.mcap"
+    write_bag(path, seconds=12.0)
+    mapping = tmp_path / "map.toml"
+    mapping.write_text('[u]\ntopic = "/cmd"\nfield = "data"\nrole = "excitation"\n'
+                       '[A]\ntopic = "/imu"\nfield = "linear_acceleration.y"\n')
+    args = [sys.executable, "-m", "jointscope.cli", "analyze", str(path), "--json",
+            "--mapping", str(mapping), "--set", "sample_rate=125.0", "--set", "n_samples=1400",
+            "--set", "frf.nperseg=256", "--set", 'frf.n_blocks="auto"',
+            "--set", "excitation.f_high=10.0", "--set", "bands={low=[1.0, 10.0]}"]
+    res = subprocess.run(args, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "A" in json.loads(res.stdout)["channels"]
+    res = subprocess.run(args[:6], capture_output=True, text=True)
+    assert res.returncode == 2 and "--mapping" in res.stderr
