@@ -1,0 +1,1 @@
+"""Figures and (next) the HTML report. Needs the ``report`` extra (matplotlib, Jinja2)."""
