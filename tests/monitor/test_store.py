@@ -18,19 +18,19 @@ from jointscope.recording import Recording
 
 @pytest.fixture
 def store(db_url, robot_spec):
-    s = Store(db_url)
-    s.upgrade()
-    s.add_robot(robot_spec)
-    return s
+    with Store(db_url) as s:
+        s.upgrade()
+        s.add_robot(robot_spec)
+        yield s
 
 
 def test_schema_is_managed_by_migrations(db_url):
-    s = Store(db_url)
-    with pytest.raises(StoreError, match="db upgrade"):
+    with Store(db_url) as s:
+        with pytest.raises(StoreError, match="db upgrade"):
+            s.check_schema()
+        assert s.upgrade() == "0002"
         s.check_schema()
-    assert s.upgrade() == "0002"
-    s.check_schema()
-    assert s.upgrade() == "0002"  # idempotent
+        assert s.upgrade() == "0002"  # idempotent
 
 
 def test_robots(store, robot_spec):

@@ -48,6 +48,13 @@ def run_demo(out_dir: Path, weeks: int = 12, fault: str = "shoulder_friction",
         io.write(rec, path)
         return store.ingest("twin-1", analyze(rec), path.read_bytes(), new_config=index < 5)
 
+    try:
+        return _weeks(store, base, ingest, weeks, fault, growth, on_week)
+    finally:
+        store.close()
+
+
+def _weeks(store, base, ingest, weeks, fault, growth, on_week) -> list[dict]:
     baseline_ids = [ingest(base, i) for i in range(5)]
     store.set_baseline("twin-1", baseline_ids)
     rows = []
