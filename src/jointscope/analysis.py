@@ -141,7 +141,7 @@ def hilbert_check(frf: FRF, plan: TestPlan | None = None, *, nyquist: float | No
     form = frf.form
     # The indicators compare H with the conditioned G: the filled lines carry no data.
     if frf.coherence is not None:
-        G, n_filled = fill_low_frequency(frf.f, frf.values, frf.coherence, form=form,
+        G, n_filled = fill_low_frequency(frf.f, frf.values, frf.coherence,
                                          min_coherence=plan.hilbert.low_fill_coherence)
     else:
         G, n_filled = np.asarray(frf.values), np.zeros(np.shape(frf.values)[:-1], int)

@@ -533,7 +533,6 @@ def fill_low_frequency(
     coherence: np.ndarray,
     *,
     min_coherence: float = 0.5,
-    form: str = "inertance",
     n_fit: int = 4,
     max_fraction: float = 0.1,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -554,8 +553,6 @@ def fill_low_frequency(
     coherence : ndarray, shape (..., n_freq)
     min_coherence : float
         Threshold; 0 disables the fill.
-    form : str
-        Unused (kept for symmetry with the other functions); the power is measured.
     n_fit : int
     max_fraction : float
         At most this fraction of the lines is filled; a channel that is poor beyond it is
