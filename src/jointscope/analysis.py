@@ -182,6 +182,28 @@ class ChannelResult:
         assert self.frf.coherence is not None
         return float(np.mean(self.frf.coherence[1:]))
 
+    def plot(self, kind: str = "frf", bands: dict[str, tuple[float, float]] | None = None):
+        """A matplotlib Figure of this channel (needs the ``report`` extra).
+
+        kind : "frf" (FRF and HTF magnitude, phase and coherence; Figs. 4.14/4.19),
+        "ratio" (|H/G| in dB with the band statistics; Figs. 4.15/4.20), "nyquist" or
+        "coherence".
+        """
+        from jointscope.report import figures
+
+        f, G, H = self.frf.f, self.frf.values, self.htf
+        title = f"sensor {self.name}" + (f" ({self.location})" if self.location else "")
+        if kind == "frf":
+            return figures.frf_htf(f, G, H, title=title, form=self.frf.form,
+                                   coherence=self.frf.coherence)
+        if kind == "ratio":
+            return figures.ratio_db(f, G, H, bands, indicators=self.indicators, title=title)
+        if kind == "nyquist":
+            return figures.nyquist(G, H, title=title, form=self.frf.form)
+        if kind == "coherence":
+            return figures.coherence(f, self.frf.coherence, title=title)
+        raise ValueError(f"kind must be frf, ratio, nyquist or coherence, got {kind!r}")
+
 
 @dataclass(frozen=True, eq=False)
 class TestResult:
@@ -200,6 +222,31 @@ class TestResult:
     def f(self) -> np.ndarray:
         return next(iter(self.channels.values())).frf.f
 
+    @property
+    def bands(self) -> dict[str, tuple[float, float]]:
+        """The plan's bands with their edges resolved [Hz]."""
+        return self.plan.resolved_bands(self.sample_rate / 2)
+
+    def plot(self, channel: str | None = None, kind: str = "frf"):
+        """A matplotlib Figure (needs the ``report`` extra): one channel's figure of ``kind``
+        (see :meth:`ChannelResult.plot`), or without ``channel`` every channel's FRF and HTF
+        magnitude side by side."""
+        if channel is not None:
+            if channel not in self.channels:
+                raise KeyError(f"no channel {channel!r}; channels: {', '.join(self.channels)}")
+            return self.channels[channel].plot(kind, bands=self.bands)
+        from jointscope.report.figures import overview
+
+        return overview(self.f, {n: (c.frf.values, c.htf) for n, c in self.channels.items()},
+                        form=next(iter(self.channels.values())).frf.form)
+
+    def _repr_html_(self) -> str | None:
+        try:
+            from jointscope.report.html import result_html
+        except ImportError:  # no report extra: the notebook falls back to repr
+            return None
+        return result_html(self)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary: indicators and warnings per channel (NaN becomes None)."""
 
@@ -211,8 +258,7 @@ class TestResult:
             "sample_rate": self.sample_rate,
             "df": float(self.f[1] - self.f[0]),
             "n_blocks": next(iter(self.channels.values())).frf.n_blocks,
-            "bands": {k: list(v) for k, v in self.plan.resolved_bands(self.sample_rate / 2)
-                      .items()},
+            "bands": {k: list(v) for k, v in self.bands.items()},
             "warnings": list(self.warnings),
             "channels": {
                 name: {

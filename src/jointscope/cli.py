@@ -38,6 +38,28 @@ app = typer.Typer(
 )
 out = Console()
 err = Console(stderr=True)
+#: Set by the global --quiet: no progress bars and no informational lines (results, tables
+#: and JSON still print; errors always do).
+_state = {"quiet": False}
+
+
+def _info(message: str) -> None:
+    if not _state["quiet"]:
+        out.print(message, markup=False, highlight=False, soft_wrap=True)
+
+
+def _progress(*, hidden: bool):
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TimeRemainingColumn(), console=err, transient=True,
+                    disable=hidden or _state["quiet"])
 
 
 def _fail(message: str) -> None:
@@ -88,11 +110,18 @@ def _load_plan(plan_file: Path | None, overrides: list[str] | None):
 
 @app.callback()
 def _root(
-    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log progress.")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Only errors.")] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v",
+                                          help="Log what is being done (to stderr).")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars, warnings "
+                                        "or notes; results and errors only.")] = False,
 ) -> None:
+    """Global options."""
+    if quiet and verbose:
+        raise typer.BadParameter("--quiet and --verbose exclude each other")
+    _state["quiet"] = quiet
     level = logging.ERROR if quiet else logging.INFO if verbose else logging.WARNING
-    logging.basicConfig(level=level, format="%(levelname)s: %(message)s", stream=sys.stderr)
+    logging.basicConfig(level=level, format="%(levelname)s: %(message)s", stream=sys.stderr,
+                        force=True)
 
 
 @app.command()
@@ -101,31 +130,45 @@ def version() -> None:
     out.print(__version__)
 
 
-SUMMARY_KEYS = (
-    ("rms_ratio:full", "rms full"),
-    ("rms_ratio:0-30", "rms 0-30"),
-    ("ratio_db_max:10-20", "max dB"),
-    ("ratio_db_min:10-20", "min dB"),
-    ("ratio_db_span:10-20", "span dB"),
-    ("peak_ratio:full", "peak"),
-    ("npr:full", "NPR"),
-)
-
-
 def print_result_table(result, title: str) -> None:
     """Indicator table laid out like the thesis's Tables 4.5-4.9."""
+    from jointscope.report.tables import fmt, summary_keys
+
+    keys = summary_keys(next(iter(result.channels.values())).indicators)
     table = Table(title=title, title_justify="left")
     table.add_column("channel")
     table.add_column("coh", justify="right")
-    for key, label in SUMMARY_KEYS:
-        if key in next(iter(result.channels.values())).indicators:
-            table.add_column(label, justify="right")
+    for _, label in keys:
+        table.add_column(label, justify="right")
     for name, ch in result.channels.items():
         cells = [name, f"{ch.mean_coherence:.2f}"]
-        cells += [f"{ch.indicators[k]:.3f}" if "dB" not in lbl else f"{ch.indicators[k]:.1f}"
-                  for k, lbl in SUMMARY_KEYS if k in ch.indicators]
+        cells += [fmt(ch.indicators[k], 1 if "dB" in label else 3) for k, label in keys]
         table.add_row(*cells)
     out.print(table)
+
+
+def _read_input(file: Path, sample_rate: float | None, roles: str | None,
+                mapping_file: Path | None):
+    """Read a recording (or FRFs) in any supported format, with the table/MCAP options."""
+    from jointscope import io
+
+    fmt = io.detect(file)
+    options: dict[str, Any] = {}
+    if fmt == "table":
+        options["sample_rate"] = sample_rate
+        if roles:
+            options["roles"] = [r.strip() for r in roles.split(",")]
+    elif fmt == "mcap":
+        from jointscope.config import read_toml
+
+        if mapping_file is None:
+            raise ConfigError("a ROS 2 recording needs --mapping MAPPING.toml (channel = "
+                              "{topic = ..., field = ...})")
+        options["mapping"] = read_toml(mapping_file, "mapping")
+        options["sample_rate"] = sample_rate
+    elif sample_rate is not None or roles:
+        raise ConfigError("--sample-rate and --roles apply to plain tables only")
+    return io.read(file, format=fmt, **options)
 
 
 @app.command()
@@ -165,27 +208,10 @@ def analyze(
     extremes over 10-20 Hz, peak ratio and noncausal power ratio) and the warnings;
     --json prints {"channels": {NAME: {"indicators": {...}, "warnings": [...]}}, ...}.
     """
-    from jointscope import io
     from jointscope.analysis import analyze as run
 
     plan = _load_plan(plan_file, overrides)
-    fmt = io.detect(file)
-    options: dict[str, Any] = {}
-    if fmt == "table":
-        options["sample_rate"] = sample_rate
-        if roles:
-            options["roles"] = [r.strip() for r in roles.split(",")]
-    elif fmt == "mcap":
-        from jointscope.config import read_toml
-
-        if mapping_file is None:
-            raise ConfigError("a ROS 2 recording needs --mapping MAPPING.toml (channel = "
-                              "{topic = ..., field = ...})")
-        options["mapping"] = read_toml(mapping_file, "mapping")
-        options["sample_rate"] = sample_rate
-    elif sample_rate is not None or roles:
-        raise ConfigError("--sample-rate and --roles apply to plain tables only")
-    obj = io.read(file, format=fmt, **options)
+    obj = _read_input(file, sample_rate, roles, mapping_file)
     from jointscope.signal.frf import FRF
 
     if isinstance(obj, FRF):  # FRFs measured by other software: the Hilbert check alone
@@ -197,8 +223,10 @@ def analyze(
         return
     print_result_table(result, f"{file.name}: excitation {result.excitation}, "
                                f"df = {result.f[1]:.4g} Hz")
-    for w in list(result.warnings) + [w for c in result.channels.values() for w in c.warnings]:
-        err.print(f"warning: {w}", markup=False, highlight=False)
+    if not _state["quiet"]:
+        for w in list(result.warnings) + [w for c in result.channels.values()
+                                          for w in c.warnings]:
+            err.print(f"warning: {w}", markup=False, highlight=False)
 
 
 @app.command()
@@ -222,8 +250,6 @@ def simulate(
 
       jointscope simulate examples/elbow_friction.toml -o worn.h5 --set seed=3 --repeat 10
     """
-    from rich.progress import Progress
-
     from jointscope import io
     from jointscope.sim.scenario import Scenario
 
@@ -236,7 +262,7 @@ def simulate(
     paths = [output] if repeat == 1 else [
         output.with_name(f"{output.stem}_{i:03d}{output.suffix}") for i in range(repeat)]
     written = []
-    with Progress(console=err, transient=True, disable=json_out or repeat == 1) as progress:
+    with _progress(hidden=json_out or repeat == 1) as progress:
         task = progress.add_task("simulating", total=repeat)
         for i, path in enumerate(paths):
             recording = scenario.simulate(repeat_index=i)
@@ -247,8 +273,8 @@ def simulate(
         out.print_json(json.dumps({"scenario": scenario.name, "recordings": written}))
     else:
         what = paths[0] if repeat == 1 else f"{paths[0]} … {paths[-1]}"
-        out.print(f"{scenario.name}: {repeat} test(s) of {scenario.test.excited} excitation "
-                  f"written to {what}")
+        _info(f"{scenario.name}: {repeat} test(s) of {scenario.test.excited} excitation "
+              f"written to {what}")
 
 
 @app.command()
@@ -261,13 +287,20 @@ def demo(
     fault: Annotated[str, typer.Option("--fault", help="shoulder_friction, elbow_friction or "
                                        "elbow_backlash.")] = "shoulder_friction",
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    with_report: Annotated[bool, typer.Option("--report/--no-report", help="Write the robot "
+                                              "report (report.html in --out).")] = True,
 ) -> None:
     """The maintenance workflow on the digital twin, end to end.
 
     Five healthy tests make the baseline; then a test a week while the fault grows. Every
     test is simulated, analysed, stored and assessed: condition level (O no defect, S repair
     at the earliest convenience, H failure soon, E shut down now), the located joint and the
-    projected time to the alarm limit. The database stays in --out for 'jointscope status'.
+    projected time to the alarm limit. The database stays in --out for 'jointscope status',
+    with an HTML report of the robot beside it. Examples:
+
+      jointscope demo
+
+      jointscope demo --fault elbow_backlash --weeks 8 --out backlash-demo
     """
     from rich.live import Live
 
@@ -291,19 +324,46 @@ def demo(
 
     if json_out:
         rows = run_demo(out_dir, weeks=weeks, fault=fault)
+        report = _demo_report(out_dir) if with_report else None
         out.print_json(json.dumps({"weeks": [{k: r[k] for k in (
             "week", "fault_level", "level", "score", "located_joint", "confidence",
-            "to_alarm_days", "test")} for r in rows]}))
+            "to_alarm_days", "test")} for r in rows],
+            "database": str(out_dir / "jointscope.db"),
+            "report": None if report is None else str(report)}))
         return
-    with Live(table, console=out, auto_refresh=False) as live:
-        def on_week(a: dict) -> None:
-            add_row(a)
-            live.refresh()
+    if _state["quiet"]:
+        rows = run_demo(out_dir, weeks=weeks, fault=fault)
+        for r in rows:
+            add_row(r)
+        out.print(table)
+    else:
+        with Live(table, console=out, auto_refresh=False) as live:
+            def on_week(a: dict) -> None:
+                add_row(a)
+                live.refresh()
 
-        run_demo(out_dir, weeks=weeks, fault=fault, on_week=on_week)
-    out.print()
-    out.print(f"database: {out_dir / 'jointscope.db'}  (jointscope status --db "
-              f"sqlite:///{out_dir / 'jointscope.db'})")
+            run_demo(out_dir, weeks=weeks, fault=fault, on_week=on_week)
+    report = _demo_report(out_dir) if with_report else None
+    db_path = out_dir / "jointscope.db"
+    _info("")
+    _info(f"database: {db_path}   (jointscope status --db sqlite:///{db_path})")
+    if report is not None:
+        _info(f"report:   {report}   (open it in a browser)")
+
+
+def _demo_report(out_dir: Path) -> Path | None:
+    """The robot report of the demo database, if the report extra is installed."""
+    try:
+        from jointscope.report import html
+    except ImportError:
+        _info("no report written: it needs the 'report' extra (pip install 'jointscope[report]')")
+        return None
+    from jointscope.monitor.store import Store
+
+    path = out_dir / "report.html"
+    with Store(f"sqlite:///{out_dir / 'jointscope.db'}") as store:
+        html.write(html.robot_report(store, "twin-1"), path)
+    return path
 
 
 @app.command()
@@ -407,10 +467,22 @@ def _store(db: str | None):
 
 @db_app.command("upgrade")
 @friendly_errors
-def db_upgrade(db: DbOption = None) -> None:
-    """Create the database or migrate it to this version's schema."""
+def db_upgrade(
+    db: DbOption = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+) -> None:
+    """Create the database or migrate it to this version's schema.
+
+    Safe to run again: an up-to-date database is left as it is. Example:
+
+      jointscope db upgrade --db postgresql+psycopg://postgres@127.0.0.1/maintenance
+    """
     store = _store(db)
-    out.print(f"{store.url}: schema at revision {store.upgrade()}")
+    revision = store.upgrade()
+    if json_out:
+        out.print_json(json.dumps({"url": store.url, "revision": revision}))
+    else:
+        _info(f"{store.url}: schema at revision {revision}")
 
 
 @robot_app.command("add")
@@ -418,14 +490,47 @@ def db_upgrade(db: DbOption = None) -> None:
 def robot_add(
     spec_file: Annotated[Path, typer.Argument(help="Robot spec TOML (see examples/).")],
     db: DbOption = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
 ) -> None:
-    """Register a robot: joints in chain order, sensors on the links."""
+    """Register a robot: joints in chain order, sensors on the links.
+
+      jointscope robot add examples/robot_twin.toml
+    """
     from jointscope.robot import RobotSpec
 
     spec = RobotSpec.from_toml(spec_file)
     _store(db).add_robot(spec)
-    out.print(f"robot {spec.id}: {len(spec.joints)} joints, sensors "
+    if json_out:
+        out.print_json(json.dumps(spec.to_dict()))
+    else:
+        _info(f"robot {spec.id}: {len(spec.joints)} joints, sensors "
               f"{', '.join(s.name for s in spec.sensors_in_chain_order())}")
+
+
+@robot_app.command("list")
+@friendly_errors
+def robot_list(
+    db: DbOption = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+) -> None:
+    """The registered robots with their joints, sensors and number of tests."""
+    store = _store(db)
+    rows = []
+    for rid in store.robot_ids():
+        spec = store.robot(rid)
+        rows.append({"id": rid, "model": spec.model, "joints": spec.joint_names,
+                     "sensors": [s.name for s in spec.sensors_in_chain_order()],
+                     "tests": len(store.tests(rid))})
+    if json_out:
+        out.print_json(json.dumps({"robots": rows}))
+        return
+    table = Table(title="robots", title_justify="left")
+    for col in ("id", "model", "joints", "sensors", "tests"):
+        table.add_column(col)
+    for r in rows:
+        table.add_row(r["id"], r["model"], " → ".join(r["joints"]), ", ".join(r["sensors"]),
+                      str(r["tests"]))
+    out.print(table)
 
 
 @app.command()
@@ -447,8 +552,6 @@ def ingest(
     located joint. A file that fails (unknown sensor, duplicate, corrupt) is reported and
     stores nothing; the others are stored. Exit code 2 if any failed.
     """
-    from rich.progress import Progress
-
     from jointscope.errors import JointscopeError
     from jointscope.monitor.store import ingest_file
     from jointscope.plan import TestPlan
@@ -457,16 +560,16 @@ def ingest(
     store.robot(robot)
     plan = TestPlan.from_toml(plan_file) if plan_file else None
     done, failed = [], []
-    with Progress(console=err, transient=True, disable=json_out or len(files) < 2) as progress:
+    with _progress(hidden=json_out or len(files) < 2) as progress:
         task = progress.add_task("ingesting", total=len(files))
         for path in files:
             try:
                 test_id = ingest_file(store, robot, path, plan, new_config=new_config)
                 assessment = store.assess(test_id)
                 done.append({"file": str(path), "test": test_id,
-                             "level": None if assessment is None else assessment["level"],
+                             "level": None if assessment is None else assessment.level,
                              "located_joint": None if assessment is None
-                             else assessment["located_joint"]})
+                             else assessment.located_joint})
             except JointscopeError as exc:
                 failed.append({"file": str(path), "error": str(exc)})
             progress.advance(task)
@@ -496,12 +599,24 @@ def baseline_set(
         str | None, typer.Option("--tests", help="Comma-separated test ids instead.")
     ] = None,
     db: DbOption = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
 ) -> None:
-    """Make the baseline from healthy tests of one configuration (default: the last 5)."""
-    ids = [int(t) for t in tests.split(",")] if tests else None
+    """Make the baseline from healthy tests of one configuration (default: the last 5).
+
+      jointscope baseline set twin-1 --last 5
+
+      jointscope baseline set twin-1 --tests 3,4,5,6,7
+    """
+    try:
+        ids = [int(t) for t in tests.split(",")] if tests else None
+    except ValueError:
+        raise ConfigError(f"--tests expects comma-separated test ids, got {tests!r}") from None
     store = _store(db)
     bid = store.set_baseline(robot, ids, last=last)
-    out.print(f"baseline {bid} of {robot} set")
+    if json_out:
+        out.print_json(json.dumps({"robot": robot, "baseline": bid}))
+    else:
+        _info(f"baseline {bid} of {robot} set")
 
 
 @app.command()
@@ -556,6 +671,82 @@ def history(
     out.print(table)
 
 
+@app.command()
+@friendly_errors
+def report(
+    target: Annotated[
+        str | None, typer.Argument(help="A stored test id, or a recording file to analyse.")
+    ] = None,
+    output: Annotated[Path, typer.Option("--output", "-o", help="HTML file to write.")] = Path(
+        "report.html"),
+    robot: Annotated[
+        str | None, typer.Option("--robot", help="Report on a robot instead: every test "
+                                 "configuration's condition, trend and history.")
+    ] = None,
+    db: DbOption = None,
+    plan_file: Annotated[
+        Path | None, typer.Option("--plan", help="Test plan TOML for a FILE.")] = None,
+    overrides: Annotated[
+        list[str] | None, typer.Option("--set", help="Override a plan key (for a FILE).")
+    ] = None,
+    sample_rate: Annotated[
+        float | None, typer.Option("--sample-rate", help="Sample rate [Hz] of a plain table.")
+    ] = None,
+    roles: Annotated[
+        str | None, typer.Option("--roles", help="Column roles of a table.")] = None,
+    mapping_file: Annotated[
+        Path | None, typer.Option("--mapping", help="ROS 2 MCAP channel mapping TOML.")
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+) -> None:
+    """Write a self-contained HTML report (figures inline; opens with no network).
+
+    For a stored test: its condition level, located joint, time to alarm, warnings, the
+    chain coloured by change, the score trend, indicator tables laid out like the thesis's
+    Tables 4.5-4.9, and per sensor the FRF/HTF, |H/G|, baseline and Nyquist figures. For a
+    file: the same analysis without a baseline. For --robot: every configuration's latest
+    condition, trend with limits and projection, and history. Examples:
+
+      jointscope report 42 -o test42.html
+
+      jointscope report week07.h5 -o week07.html
+
+      jointscope report --robot twin-1 -o twin-1.html
+    """
+    try:
+        from jointscope.report import html
+    except ImportError as exc:
+        raise ConfigError(f"reports need the 'report' extra ({exc.name} missing): "
+                          "pip install 'jointscope[report]'") from None
+    if (target is None) == (robot is None):
+        raise ConfigError("give either a TARGET (test id or file) or --robot ID")
+    if robot is not None:
+        with _store(db) as store:
+            text = html.robot_report(store, robot)
+        what = f"robot {robot}"
+    elif Path(target).exists():
+        from jointscope.analysis import analyze as run
+        from jointscope.signal.frf import FRF
+
+        obj = _read_input(Path(target), sample_rate, roles, mapping_file)
+        if isinstance(obj, FRF):
+            raise ConfigError(f"{target} holds FRFs, not a recording; 'jointscope analyze "
+                              f"{target}' checks them")
+        text = html.file_report(run(obj, _load_plan(plan_file, overrides)), Path(target).name)
+        what = target
+    elif target.isdigit():
+        with _store(db) as store:
+            text = html.test_report(store, int(target))
+        what = f"test {target}"
+    else:
+        raise ConfigError(f"{target!r} is neither a file nor a test id")
+    size = html.write(text, output)
+    if json_out:
+        out.print_json(json.dumps({"report": str(output), "of": what, "bytes": size}))
+    else:
+        _info(f"report of {what} written to {output} ({size / 1e6:.1f} MB)")
+
+
 def _print_frf_check(file: Path, frf, plan, json_out: bool) -> None:
     import numpy as np
 
@@ -580,11 +771,13 @@ def _print_frf_check(file: Path, frf, plan, json_out: bool) -> None:
     table = Table(title=f"{file.name}: Hilbert check of {n} FRF(s), {frf.form}, "
                         f"{frf.f.size} lines to {frf.f[-1]:g} Hz", title_justify="left")
     table.add_column("FRF")
-    keys = [k for k, _ in SUMMARY_KEYS if k in batch.indicators]
-    for k in keys:
-        table.add_column(dict(SUMMARY_KEYS)[k], justify="right")
+    from jointscope.report.tables import fmt, summary_keys
+
+    keys = summary_keys(batch.indicators)
+    for _, label in keys:
+        table.add_column(label, justify="right")
     for i, nm in enumerate(names):
-        table.add_row(nm, *("—" if value(k, i) is None else f"{value(k, i):.3f}" for k in keys))
+        table.add_row(nm, *(fmt(value(k, i), 1 if "dB" in label else 3) for k, label in keys))
     out.print(table)
 
 

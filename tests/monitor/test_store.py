@@ -149,7 +149,7 @@ def test_configuration_without_baseline_is_refused_once_a_baseline_exists(store,
                                                                           tmp_path):
     ids = [ingest_file(store, "twin-1", p) for p in recordings[:2]]
     store.set_baseline("twin-1", ids)
-    assert store.assess(ids[1])["level"] in "OSHE"
+    assert store.assess(ids[1]).level in "OSHE"
     from jointscope.sim.scenario import Scenario
 
     elbow = tmp_path / "elbow.h5"

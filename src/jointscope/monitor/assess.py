@@ -185,3 +185,138 @@ def locate(
     best = significant[-1]  # the most distal
     positive = sum(v for v in jumps.values() if v > 0)
     return Location(joint=best, jumps=jumps, confidence=jumps[best] / positive)
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """The engine's verdict on one stored test.
+
+    Attributes
+    ----------
+    test : int
+        Test id in the store.
+    robot, excited_joint, recorded_at : str
+        ``recorded_at`` is ISO 8601 with time zone.
+    level : str
+        One of :data:`LEVELS`.
+    score : float
+        The test's combined change score (the worst sensor's), baseline-normalised (≈ 1
+        healthy).
+    located_joint : str or None
+        The degraded joint along the chain, None if no jump is significant.
+    confidence : float
+        Share of the positive jumps taken by the located joint, in [0, 1].
+    worst_sensor : str
+    to_alarm_days : float or None
+        Projected days to the alarm limit (0 if beyond, None if not rising or too few tests).
+    joints : tuple of str
+        The robot's joints from the base outwards.
+    sensors : tuple of str
+        Sensors in chain order; ``sensor_links`` (1-based link of each),
+        ``sensor_positions`` [m from the link's proximal joint].
+    frf_score, htf_score, indicator_score : tuple of float
+        Per sensor: FRF change, H/G change, largest indicator z-score (NaN if none).
+    worst_indicator : tuple of str
+        Per sensor, the indicator with the largest z-score.
+    jumps : dict of str to float
+        Per joint, the rise of the H/G score across it.
+    trend : dict or None
+        ``slope_per_day``, ``to_alert_days``, ``to_alarm_days``, ``to_alarm_range_days``.
+    limits : Limits
+    warnings : tuple of str
+        The test's analysis warnings.
+    """
+
+    test: int
+    robot: str
+    excited_joint: str
+    recorded_at: str
+    level: str
+    score: float
+    located_joint: str | None
+    confidence: float
+    worst_sensor: str
+    to_alarm_days: float | None
+    joints: tuple[str, ...]
+    sensors: tuple[str, ...]
+    sensor_links: tuple[int, ...]
+    sensor_positions: tuple[float, ...]
+    frf_score: tuple[float, ...]
+    htf_score: tuple[float, ...]
+    indicator_score: tuple[float, ...]
+    worst_indicator: tuple[str, ...]
+    jumps: dict[str, float]
+    trend: dict | None
+    limits: Limits = Limits()
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def meaning(self) -> str:
+        return LEVEL_TEXT[self.level]
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (NaN becomes None)."""
+
+        def clean(values):
+            return [None if v is None or not np.isfinite(v) else float(v) for v in values]
+
+        return {
+            "test": self.test, "robot": self.robot, "excited_joint": self.excited_joint,
+            "recorded_at": self.recorded_at, "level": self.level, "meaning": self.meaning,
+            "score": float(self.score), "located_joint": self.located_joint,
+            "confidence": float(self.confidence), "worst_sensor": self.worst_sensor,
+            "to_alarm_days": self.to_alarm_days, "joints": list(self.joints),
+            "sensors": list(self.sensors), "sensor_links": list(self.sensor_links),
+            "sensor_positions": list(self.sensor_positions),
+            "frf_score": clean(self.frf_score), "htf_score": clean(self.htf_score),
+            "indicator_score": clean(self.indicator_score),
+            "worst_indicator": list(self.worst_indicator), "jumps": dict(self.jumps),
+            "trend": self.trend,
+            "limits": {k: getattr(self.limits, k) for k in (
+                "alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump")},
+            "warnings": list(self.warnings),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Assessment:
+        def floats(values):
+            return tuple(np.nan if v is None else float(v) for v in values)
+
+        return cls(
+            test=int(d["test"]), robot=d["robot"], excited_joint=d["excited_joint"],
+            recorded_at=d["recorded_at"], level=d["level"], score=float(d["score"]),
+            located_joint=d["located_joint"], confidence=float(d["confidence"]),
+            worst_sensor=d["worst_sensor"], to_alarm_days=d["to_alarm_days"],
+            joints=tuple(d["joints"]), sensors=tuple(d["sensors"]),
+            sensor_links=tuple(int(v) for v in d["sensor_links"]),
+            sensor_positions=floats(d["sensor_positions"]),
+            frf_score=floats(d["frf_score"]), htf_score=floats(d["htf_score"]),
+            indicator_score=floats(d["indicator_score"]),
+            worst_indicator=tuple(d["worst_indicator"]), jumps=dict(d["jumps"]),
+            trend=d.get("trend"), limits=Limits(**d.get("limits", {})),
+            warnings=tuple(d.get("warnings", ())),
+        )
+
+    @property
+    def combined_score(self) -> tuple[float, ...]:
+        """Per sensor, the larger of the FRF and H/G scores (what sets the level)."""
+        return tuple(float(np.nanmax([a, b])) if np.isfinite([a, b]).any() else np.nan
+                     for a, b in zip(self.frf_score, self.htf_score, strict=True))
+
+    def plot(self):
+        """The robot's chain with each sensor coloured by its combined change score and the
+        located joint ringed (a matplotlib Figure; needs the ``report`` extra)."""
+        from jointscope.report.figures import chain
+
+        return chain(self.joints, self.sensors, self.sensor_links, self.sensor_positions,
+                     self.combined_score, alert=self.limits.alert, alarm=self.limits.alarm,
+                     emergency=self.limits.emergency, located_joint=self.located_joint,
+                     confidence=self.confidence if self.located_joint else None,
+                     jumps=self.jumps, title=f"{self.robot} test {self.test}: {self.level}")
+
+    def _repr_html_(self) -> str | None:
+        try:
+            from jointscope.report.html import assessment_html
+        except ImportError:  # no report extra: the notebook falls back to repr
+            return None
+        return assessment_html(self)

@@ -63,7 +63,7 @@ def _weeks(store, base, ingest, weeks, fault, growth, on_week) -> list[dict]:
         scenario = base.with_overrides({f"faults.{fault}": level_now})
         test_id = ingest(scenario, 4 + week)
         a = store.assess(test_id)
-        a = {**a, "week": week, "fault_level": level_now}
+        a = {**a.to_dict(), "week": week, "fault_level": level_now}
         rows.append(a)
         if on_week:
             on_week(a)

@@ -29,7 +29,7 @@ from sqlalchemy.orm import Session
 
 from jointscope.analysis import TestResult
 from jointscope.errors import StoreError
-from jointscope.monitor.assess import LEVELS, Limits, level, locate, trend
+from jointscope.monitor.assess import LEVEL_TEXT, Assessment, Limits, level, locate, trend
 from jointscope.monitor.baseline import Baseline, build_baseline, score_test
 from jointscope.monitor.schema import (
     AssessmentRow,
@@ -368,7 +368,7 @@ class Store:
             .order_by(BaselineRow.id.desc())).first()
         return None if row is None else (row.id, _baseline_from(row.data))
 
-    def assess(self, test_id: int, limits: Limits | None = None) -> dict | None:
+    def assess(self, test_id: int, limits: Limits | None = None) -> Assessment | None:
         """Score a stored test against its configuration's baseline, store and return the
         assessment (None if the configuration has no baseline yet)."""
         limits = limits or Limits()
@@ -401,30 +401,92 @@ class Store:
             tr = trend(days, [r[1] for r in history] + [score], limits)
             interval = float(np.median(np.diff(days))) if len(days) > 1 else 1.0
             lvl = level(score, limits, tr, test_interval=max(interval, 1e-9))
-            detail = {
-                "sensors": list(base.sensors),
-                "frf_score": sc.frf.tolist(), "htf_score": sc.htf.tolist(),
-                "indicator_score": [None if not np.isfinite(v) else float(v)
-                                    for v in sc.indicators],
-                "worst_indicator": list(sc.worst_indicator),
-                "jumps": where.jumps,
-                "trend": None if tr is None else {
+            result = Assessment(
+                test=test_id, robot=test.robot_id, excited_joint=test.excited_joint,
+                recorded_at=_aware(test.recorded_at).isoformat(), level=lvl, score=score,
+                located_joint=where.joint, confidence=where.confidence,
+                worst_sensor=base.sensors[worst],
+                to_alarm_days=None if tr is None else _finite(tr.to_alarm),
+                joints=tuple(spec.joint_names), sensors=tuple(base.sensors),
+                sensor_links=tuple(links),
+                sensor_positions=tuple(spec.sensor(n).position for n in base.sensors),
+                frf_score=tuple(float(v) for v in sc.frf),
+                htf_score=tuple(float(v) for v in sc.htf),
+                indicator_score=tuple(float(v) for v in sc.indicators),
+                worst_indicator=tuple(sc.worst_indicator), jumps=where.jumps,
+                trend=None if tr is None else {
                     "slope_per_day": tr.slope, "to_alert_days": _finite(tr.to_alert),
                     "to_alarm_days": _finite(tr.to_alarm),
                     "to_alarm_range_days": [_finite(v) for v in tr.to_alarm_range]},
-            }
+                limits=limits, warnings=tuple(json.loads(test.warnings)))
             old = s.scalars(select(AssessmentRow).where(AssessmentRow.test_id == test_id)).first()
             if old is not None:
                 s.delete(old)
                 s.flush()
-            to_alarm = None if tr is None else _finite(tr.to_alarm)
             s.add(AssessmentRow(test_id=test_id, baseline_id=baseline_id, level=lvl,
                                 score=score, located_joint=where.joint,
                                 confidence=where.confidence, worst_sensor=base.sensors[worst],
-                                to_alarm_days=to_alarm, detail=json.dumps(detail)))
-            return {"test": test_id, "level": lvl, "score": score,
-                    "located_joint": where.joint, "confidence": where.confidence,
-                    "worst_sensor": base.sensors[worst], "to_alarm_days": to_alarm, **detail}
+                                to_alarm_days=result.to_alarm_days,
+                                detail=json.dumps(result.to_dict())))
+            return result
+
+    def assessment(self, test_id: int) -> Assessment | None:
+        """The stored assessment of a test (None if it has none)."""
+        with Session(self.engine) as s:
+            if s.get(TestRow, test_id) is None:
+                raise StoreError(f"no test {test_id}")
+            row = s.scalars(select(AssessmentRow).where(
+                AssessmentRow.test_id == test_id)).first()
+            return None if row is None else Assessment.from_dict(json.loads(row.detail))
+
+    def assessments(self, robot_id: str, config: str | None = None) -> list[Assessment]:
+        """The robot's assessed tests in recording order (optionally of one configuration)."""
+        self.robot(robot_id)
+        q = (select(AssessmentRow.detail).join(TestRow, TestRow.id == AssessmentRow.test_id)
+             .where(TestRow.robot_id == robot_id))
+        if config is not None:
+            q = q.where(TestRow.config_key == config)
+        with Session(self.engine) as s:
+            return [Assessment.from_dict(json.loads(d))
+                    for d in s.scalars(q.order_by(TestRow.recorded_at, TestRow.id))]
+
+    def test_info(self, test_id: int) -> dict:
+        """A stored test's record: robot, time, configuration, plan, metadata, warnings."""
+        with Session(self.engine) as s:
+            t = s.get(TestRow, test_id)
+            if t is None:
+                raise StoreError(f"no test {test_id}")
+            return {"test": t.id, "robot": t.robot_id,
+                    "recorded_at": _aware(t.recorded_at).isoformat(),
+                    "excited_joint": t.excited_joint, "posture": t.posture,
+                    "config_key": t.config_key, "plan": json.loads(t.plan),
+                    "metadata": json.loads(t.meta), "warnings": json.loads(t.warnings),
+                    "recording_sha256": t.recording_sha256}
+
+    def indicators(self, test_id: int) -> dict[str, dict[str, float | None]]:
+        """Per sensor, the stored indicators of a test."""
+        with Session(self.engine) as s:
+            if s.get(TestRow, test_id) is None:
+                raise StoreError(f"no test {test_id}")
+            rows = s.execute(select(SensorRow.name, IndicatorRow.name, IndicatorRow.value)
+                             .join(SensorRow, SensorRow.id == IndicatorRow.sensor_id)
+                             .where(IndicatorRow.test_id == test_id)).all()
+        out: dict[str, dict[str, float | None]] = {}
+        for sensor, name, value in rows:
+            out.setdefault(sensor, {})[name] = value
+        return out
+
+    def baseline_tests(self, test_id: int) -> list[int]:
+        """Ids of the healthy tests behind the baseline a test is (or would be) scored
+        against; empty if its configuration has none."""
+        with Session(self.engine) as s:
+            t = s.get(TestRow, test_id)
+            if t is None:
+                raise StoreError(f"no test {test_id}")
+            row = s.scalars(select(BaselineRow).where(
+                BaselineRow.robot_id == t.robot_id, BaselineRow.config_key == t.config_key)
+                .order_by(BaselineRow.id.desc())).first()
+            return [] if row is None else list(json.loads(row.test_ids))
 
     def status(self, robot_id: str | None = None) -> list[dict]:
         """Per robot and test configuration, the latest assessment."""
@@ -448,7 +510,7 @@ class Store:
                     t, a = row
                     out.append({"robot": rid, "config": key, "excited_joint": t.excited_joint,
                                 "test": t.id, "recorded_at": _aware(t.recorded_at).isoformat(),
-                                "level": a.level, "meaning": LEVEL_MEANING[a.level],
+                                "level": a.level, "meaning": LEVEL_TEXT[a.level],
                                 "score": a.score, "located_joint": a.located_joint,
                                 "confidence": a.confidence, "worst_sensor": a.worst_sensor,
                                 "to_alarm_days": a.to_alarm_days})
@@ -460,11 +522,6 @@ class Store:
             if sha is None:
                 raise StoreError(f"no test {test_id}")
             return s.get(RecordingRow, sha).data
-
-
-LEVEL_MEANING = dict(zip(LEVELS, ("no defect", "repair at the earliest convenience",
-                                   "significant defect, failure soon",
-                                   "shut down for repair now"), strict=True))
 
 
 def _aware(t: datetime) -> datetime:

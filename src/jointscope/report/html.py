@@ -1,0 +1,330 @@
+"""Self-contained HTML reports (Jinja2): per test, per robot, per analysed file, and the
+notebook displays of TestResult and Assessment.
+
+A report is one file: its CSS is inline and every figure is a PNG embedded as a ``data:``
+URI, so it opens anywhere with no network and can be attached to a work order. Needs the
+``report`` extra (matplotlib, Jinja2).
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+from collections.abc import Mapping, Sequence
+from datetime import UTC, datetime
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescape
+
+from jointscope import __version__
+from jointscope.monitor.assess import Assessment
+from jointscope.report import figures
+from jointscope.report.tables import SUMMARY_TITLES, fmt, summary_keys
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from jointscope.analysis import TestResult
+    from jointscope.monitor.store import Store
+
+#: Resolution of the embedded figures [dots per inch]: sharp on screen, ~50 kB each.
+DPI = 90
+
+
+def _to_alarm_text(a: Assessment) -> str:
+    t = a.to_alarm_days
+    if t is None:
+        return "not rising (no projected crossing)" if a.trend else "— (too few tests)"
+    if t == 0:
+        return "alarm limit reached"
+    text = f"{t:.0f} days"
+    rng = (a.trend or {}).get("to_alarm_range_days") or [None, None]
+    if rng[0] is not None:
+        text += f" (range {rng[0]:.0f}–{fmt(rng[1], 0) if rng[1] is not None else '∞'})"
+    return text
+
+
+def _score_rows(a: Assessment) -> list[dict[str, str]]:
+    return [{"sensor": s, "link": str(link), "frf": fmt(fr, 2), "htf": fmt(h, 2),
+             "ind": fmt(i, 1), "worst": w}
+            for s, link, fr, h, i, w in zip(a.sensors, a.sensor_links, a.frf_score,
+                                            a.htf_score, a.indicator_score, a.worst_indicator,
+                                            strict=True)]
+
+
+_env = Environment(
+    loader=PackageLoader("jointscope.report", "templates"),
+    autoescape=select_autoescape(enabled_extensions=("html", "j2"), default=True),
+    undefined=StrictUndefined,
+    trim_blocks=True,
+    lstrip_blocks=True,
+)
+_env.filters["num"] = fmt
+_env.filters["to_alarm_text"] = _to_alarm_text
+_env.filters["score_rows"] = _score_rows
+
+
+def _render(template: str, **context: Any) -> str:
+    return _env.get_template(template).render(
+        version=__version__, generated=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        **context)
+
+
+class _Figures:
+    """Figures rendered to embedded PNGs, with ids unique within one report."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def __call__(self, fig: Figure, caption: str) -> dict[str, Any]:
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=DPI)
+        w, h = (round(float(v) * DPI) for v in fig.get_size_inches())
+        self.count += 1
+        return {"id": f"fig{self.count}", "caption": caption, "width": w, "height": h,
+                "src": "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()}
+
+
+def indicator_table(per_sensor: Mapping[str, Mapping[str, float | None]], *, caption: str,
+                    keys: Sequence[tuple[str, str]] | None = None,
+                    row_label: str = "sensor") -> dict[str, Any]:
+    """A table laid out like the thesis's Tables 4.5–4.9: a row per sensor (or per test),
+    the RMS ratios and the 10–20 Hz |H/G| extremes as columns."""
+    first = next(iter(per_sensor.values()), {})
+    keys = list(keys) if keys is not None else summary_keys(first)
+    return {"caption": caption, "row_label": row_label,
+            "columns": [SUMMARY_TITLES.get(k, label) for k, label in keys],
+            "rows": [(name, [fmt(values.get(k), 1 if "db" in k else 3) for k, _ in keys])
+                     for name, values in per_sensor.items()]}
+
+
+def _all_indicators(per_sensor: Mapping[str, Mapping[str, float | None]]) -> dict[str, Any]:
+    names = sorted({k for v in per_sensor.values() for k in v})
+    return indicator_table(per_sensor, caption="All indicators", keys=[(k, k) for k in names])
+
+
+def _sensor_figures(render: _Figures, name: str, spectra: Mapping[str, np.ndarray],
+                    indicators: Mapping[str, float | None], bands, *,
+                    baseline: Sequence[np.ndarray] = (), nyquist: bool = True) -> list[dict]:
+    f, G, H = spectra["f"], spectra["frf"], spectra["htf"]
+    form = str(spectra.get("form", "inertance"))
+    made = [
+        render(figures.frf_htf(f, G, H, title=f"sensor {name}: FRF and Hilbert transform",
+                               form=form, coherence=spectra.get("coherence")),
+               f"Sensor {name}: FRF G and its Hilbert transform H, magnitude and phase; "
+               "coherence below (thesis Figs. 4.14, 4.19)."),
+        render(figures.ratio_db(f, G, H, bands, indicators=indicators,
+                                title=f"sensor {name}: |H/G|"),
+               f"Sensor {name}: 20·log10|H/G| with each band's max, min and RMS ratio "
+               "(thesis Figs. 4.15, 4.20). 0 dB everywhere means linear."),
+    ]
+    if len(baseline):
+        made.append(render(figures.baseline_overlay(f, G, baseline,
+                                                    title=f"sensor {name}: against baseline",
+                                                    form=form),
+                           f"Sensor {name}: this test's FRF over the baseline's healthy tests."))
+    if nyquist:
+        made.append(render(figures.nyquist(G, H, title=f"sensor {name}: Nyquist", form=form),
+                           f"Sensor {name}: Nyquist plot of G and H."))
+    return made
+
+
+def _plan_table(plan: Mapping[str, Any]) -> dict[str, Any]:
+    rows = []
+
+    def walk(prefix: str, node: Mapping[str, Any]) -> None:
+        for key, value in node.items():
+            name = f"{prefix}{key}"
+            if isinstance(value, Mapping) and key != "bands":
+                walk(f"{name}.", value)
+            elif isinstance(value, Mapping):
+                rows.append((name, [", ".join(f"{b} = {v[0]:g}–{v[1]}" if v[1] == "nyquist"
+                                              else f"{b} = {v[0]:g}–{v[1]:g} Hz"
+                                              for b, v in value.items())]))
+            else:
+                rows.append((name, [str(value)]))
+
+    walk("", plan)
+    return {"caption": "Plan of this test (thesis defaults unless changed)",
+            "row_label": "key", "columns": ["value"], "rows": rows}
+
+
+def _trend_figure(render: _Figures, history: Sequence[Assessment], title: str) -> dict:
+    last = history[-1]
+    fig = figures.score_trend(
+        [datetime.fromisoformat(a.recorded_at) for a in history], [a.score for a in history],
+        alert=last.limits.alert, alarm=last.limits.alarm, emergency=last.limits.emergency,
+        levels=[a.level for a in history], trend=last.trend, title=title)
+    return render(fig, "Combined change score of each test against the alert and alarm "
+                       "limits; the dotted line projects the robust trend to the alarm limit.")
+
+
+def _chain_figure(render: _Figures, a: Assessment) -> dict:
+    return render(a.plot(), "The chain from the base: each sensor coloured by its change score "
+                            "(green below alert, amber, orange, red beyond emergency); the "
+                            "located joint is ringed; each joint shows the rise of the H/G "
+                            "score across it.")
+
+
+def test_report(store: Store, test_id: int) -> str:
+    """The report of one stored test: summary, location, trend, indicators, figures."""
+    info = store.test_info(test_id)
+    a = store.assessment(test_id)
+    spec = store.robot(info["robot"])
+    render = _Figures()
+    per_sensor = store.indicators(test_id)
+    order = [s.name for s in spec.sensors_in_chain_order() if s.name in per_sensor]
+    per_sensor = {n: per_sensor[n] for n in order}
+    from jointscope.plan import TestPlan
+
+    plan = TestPlan.from_dict(info["plan"])
+    baseline_ids = [t for t in store.baseline_tests(test_id) if t != test_id]
+    sensors = []
+    for name in order:
+        spectra = store.spectra(test_id, name)
+        bands = plan.resolved_bands(float(spectra["f"][-1]))
+        base = [store.spectra(t, name)["frf"] for t in baseline_ids]
+        base = [b for b in base if b.shape == spectra["frf"].shape]
+        sensors.append({"name": name, "location": f"link {spec.sensor(name).link}, "
+                                                  f"{spec.sensor(name).position:g} m",
+                        "figures": _sensor_figures(render, name, spectra, per_sensor[name],
+                                                   bands, baseline=base)})
+    trend_fig = None
+    if a is not None:
+        history = [h for h in store.assessments(info["robot"], info["config_key"])
+                   if h.recorded_at <= a.recorded_at]
+        trend_fig = _trend_figure(render, history, f"{info['robot']}: "
+                                                   f"{info['excited_joint']} excitation")
+    return _render(
+        "test.html.j2",
+        title=f"{info['robot']} · test {test_id} · {info['recorded_at'][:10]}",
+        assessment=a, info=_test_info_rows(info, spec, baseline_ids),
+        warnings=info["warnings"],
+        chain_figure=None if a is None else _chain_figure(render, a),
+        trend_figure=trend_fig,
+        indicator_table=indicator_table(
+            per_sensor, caption="Ratio between HTF and FRF per sensor "
+                                "(laid out like thesis Tables 4.5–4.9)"),
+        all_indicators=_all_indicators(per_sensor), sensors=sensors,
+        plan_table=_plan_table(info["plan"]))
+
+
+def _test_info_rows(info: Mapping[str, Any], spec, baseline_ids: Sequence[int]):
+    rows = [("robot", f"{info['robot']}" + (f" ({spec.model})" if spec.model else "")),
+            ("recorded", info["recorded_at"].replace("T", " ")),
+            ("excited joint", info["excited_joint"]),
+            ("posture", f"{info['posture']:g}°"),
+            ("baseline", "tests " + ", ".join(map(str, baseline_ids)) if baseline_ids
+             else "none"),
+            ("recording", f"sha256 {info['recording_sha256'][:16]}…")]
+    return rows
+
+
+def robot_report(store: Store, robot_id: str, *, max_rows: int = 20) -> str:
+    """The report of one robot: per test configuration its latest assessment, the score
+    trend with limits and projection, the history, indicator tables over the tests and the
+    latest test's figures."""
+    spec = store.robot(robot_id)
+    tests = store.tests(robot_id)
+    render = _Figures()
+    configs = []
+    for key in dict.fromkeys(t.config_key for t in tests):
+        of_config = [t for t in tests if t.config_key == key]
+        history = store.assessments(robot_id, key)
+        entry: dict[str, Any] = {"excited_joint": of_config[0].excited_joint,
+                                 "posture": f"{of_config[0].posture:g}",
+                                 "n_tests": len(of_config), "assessments": history[-max_rows:],
+                                 "latest": history[-1] if history else None}
+        if history:
+            latest = history[-1]
+            entry["trend_figure"] = _trend_figure(
+                render, history, f"{robot_id}: {entry['excited_joint']} excitation")
+            entry["chain_figure"] = _chain_figure(render, latest)
+            by_test = {a.test: store.indicators(a.test) for a in history[-max_rows:]}
+            entry["indicator_tables"] = [
+                indicator_table({f"{t} · {a.recorded_at[:10]} · {a.level}": by_test[t]
+                                 .get(sensor, {})
+                                 for t, a in ((a.test, a) for a in history[-max_rows:])},
+                                caption=f"Sensor {sensor}: ratio between HTF and FRF per test "
+                                        "(laid out like thesis Table 4.5)",
+                                row_label="test")
+                for sensor in latest.sensors]
+            info = store.test_info(latest.test)
+            from jointscope.plan import TestPlan
+
+            plan = TestPlan.from_dict(info["plan"])
+            worst = latest.worst_sensor
+            figs = []
+            for name in dict.fromkeys([worst, *latest.sensors]):
+                spectra = store.spectra(latest.test, name)
+                figs += _sensor_figures(render, name, spectra, by_test[latest.test][name],
+                                        plan.resolved_bands(float(spectra["f"][-1])),
+                                        nyquist=False)[:2]
+            entry["figures"] = figs
+        configs.append(entry)
+    return _render("robot.html.j2", title=f"{robot_id}" + (f" ({spec.model})" if spec.model
+                                                            else "") + " · condition report",
+                   configs=configs)
+
+
+def file_report(result: TestResult, source: str) -> str:
+    """The report of an analysed recording that is not in a store: indicators, warnings and
+    the figures of every sensor (no baseline, so no level)."""
+    render = _Figures()
+    per_sensor = {n: ch.indicators for n, ch in result.channels.items()}
+    sensors = []
+    for name, ch in result.channels.items():
+        spectra = {"f": ch.frf.f, "frf": ch.frf.values, "htf": ch.htf,
+                   "coherence": ch.frf.coherence, "form": ch.frf.form}
+        sensors.append({"name": name, "location": ch.location,
+                        "figures": _sensor_figures(render, name, spectra, ch.indicators,
+                                                   result.bands)})
+    warnings = list(result.warnings) + [f"{n}: {w}" for n, ch in result.channels.items()
+                                        for w in ch.warnings]
+    info = [("source", source), ("excitation channel", result.excitation),
+            ("sample rate", f"{result.sample_rate:g} Hz"),
+            ("line spacing", f"{result.f[1] - result.f[0]:.4g} Hz")]
+    info += [(k.replace("_", " "), str(v)) for k, v in result.metadata.items()
+             if isinstance(v, str | int | float)]
+    return _render("test.html.j2", title=f"{source} · Hilbert-transform analysis",
+                   assessment=None, info=info, warnings=warnings, chain_figure=None,
+                   trend_figure=None,
+                   indicator_table=indicator_table(
+                       per_sensor, caption="Ratio between HTF and FRF per sensor "
+                                           "(laid out like thesis Tables 4.5–4.9)"),
+                   all_indicators=_all_indicators(per_sensor), sensors=sensors,
+                   plan_table=_plan_table(result.plan.to_dict()))
+
+
+def result_html(result: TestResult) -> str:
+    """Notebook display of a TestResult: the indicator table and the warnings."""
+    per_sensor = {n: ch.indicators for n, ch in result.channels.items()}
+    warnings = list(result.warnings) + [f"{n}: {w}" for n, ch in result.channels.items()
+                                        for w in ch.warnings]
+    return _env.get_template("result.html.j2").render(
+        heading=f"TestResult: {len(result.channels)} channel(s), excitation "
+                f"{result.excitation}, df = {result.f[1] - result.f[0]:.4g} Hz",
+        indicator_table=indicator_table(per_sensor, caption="Ratio between HTF and FRF"),
+        warnings=warnings)
+
+
+def assessment_html(a: Assessment) -> str:
+    """Notebook display of an Assessment: summary, scores and the chain figure."""
+    return _env.get_template("assessment.html.j2").render(
+        heading=f"Assessment of test {a.test} of {a.robot} ({a.excited_joint} excitation, "
+                f"{a.recorded_at[:10]})",
+        assessment=a, info=[], chain_figure=_chain_figure(_Figures(), a))
+
+
+def write(html: str, path) -> int:
+    """Write a report as UTF-8; returns its size [bytes]."""
+    from pathlib import Path
+
+    data = html.encode("utf-8")
+    Path(path).write_bytes(data)
+    return len(data)
+
+
+__all__ = ["assessment_html", "file_report", "indicator_table", "result_html",
+           "robot_report", "test_report", "write"]
