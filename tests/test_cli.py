@@ -143,6 +143,18 @@ def test_database_workflow(tmp_path):
     res = run("history", "twin-1", "--sensor", "C", "--json", *env_db)
     assert res.returncode == 0
     assert len(json.loads(res.stdout)["tests"]) == 1
+    res = run("robot", "list", "--json", *env_db)
+    assert json.loads(res.stdout)["robots"] == [
+        {"id": "twin-1", "model": "twin-2link", "joints": ["shoulder", "elbow"],
+         "sensors": ["A", "B", "C", "D"], "tests": 1}]
+    # --quiet: no notes, no progress, no warnings; results still print.
+    res = run("-q", "simulate", str(EXAMPLES / "healthy.toml"), "-o", str(tmp_path / "q.h5"),
+              "--repeat", "2")
+    assert res.returncode == 0 and res.stdout == "" and res.stderr == ""
+    res = run("-q", "analyze", str(rec))
+    assert res.returncode == 0 and "rms full" in res.stdout and res.stderr == ""
+    res = run("-q", "-v", "version")
+    assert res.returncode == 2
     for args, match in ((["history", "twin-9", "--sensor", "C"], "unknown robot"),
                         (["robot", "add", str(EXAMPLES / "healthy.toml")], "robot spec")):
         res = run(*args, *env_db)
@@ -155,6 +167,8 @@ def test_demo_json(tmp_path):
     weeks = json.loads(res.stdout)["weeks"]
     assert [w["week"] for w in weeks] == [1, 2, 3]
     assert all(w["level"] in "OSHE" for w in weeks)
+    assert json.loads(res.stdout)["report"].endswith("report.html")
+    assert (tmp_path / "d" / "report.html").stat().st_size > 100_000
     res = run("status", "--db", f"sqlite:///{tmp_path / 'd' / 'jointscope.db'}", "--json")
     assert res.returncode == 0 and json.loads(res.stdout)["robots"][0]["robot"] == "twin-1"
     res = run("demo", "--out", str(tmp_path / "e"), "--fault", "wrist_wear")

@@ -125,9 +125,14 @@ def _root(
 
 
 @app.command()
-def version() -> None:
+def version(
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+) -> None:
     """Print the version."""
-    out.print(__version__)
+    if json_out:
+        out.print_json(json.dumps({"version": __version__}))
+    else:
+        out.print(__version__)
 
 
 def print_result_table(result, title: str) -> None:
@@ -207,6 +212,15 @@ def analyze(
     Prints a table (coherence, rms_ratio over the full band and 0-30 Hz, the 20·log10|H/G|
     extremes over 10-20 Hz, peak ratio and noncausal power ratio) and the warnings;
     --json prints {"channels": {NAME: {"indicators": {...}, "warnings": [...]}}, ...}.
+    Examples:
+
+      jointscope analyze test.h5
+
+      jointscope analyze arm.dat --sample-rate 125 --set frf.nperseg=256 --json
+
+      jointscope analyze shaker.uff
+
+      jointscope analyze run.mcap --mapping ros_channels.toml
     """
     from jointscope.analysis import analyze as run
 
@@ -550,7 +564,11 @@ def ingest(
 
     With a baseline for the test configuration, each test gets its condition level and
     located joint. A file that fails (unknown sensor, duplicate, corrupt) is reported and
-    stores nothing; the others are stored. Exit code 2 if any failed.
+    stores nothing; the others are stored. Exit code 2 if any failed. Examples:
+
+      jointscope ingest healthy_*.h5 --robot twin-1 --new-config
+
+      jointscope ingest week07.h5 --robot twin-1 --db postgresql+psycopg://host/maint
     """
     from jointscope.errors import JointscopeError
     from jointscope.monitor.store import ingest_file
@@ -626,7 +644,12 @@ def status(
     db: DbOption = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
 ) -> None:
-    """Condition of each robot: level, located joint, worst sensor, time to alarm."""
+    """Condition of each robot: level, located joint, worst sensor, time to alarm.
+
+      jointscope status
+
+      jointscope status twin-1 --json
+    """
     rows = _store(db).status(robot)
     if json_out:
         out.print_json(json.dumps({"robots": rows}))
@@ -657,7 +680,12 @@ def history(
     db: DbOption = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
 ) -> None:
-    """One indicator at one sensor over the robot's tests."""
+    """One indicator at one sensor over the robot's tests.
+
+      jointscope history twin-1 --sensor C --indicator rms_ratio:0-30
+
+      jointscope history twin-1 --sensor A --indicator npr:full --json
+    """
     rows = _store(db).history(robot, sensor, indicator)
     if json_out:
         out.print_json(json.dumps({"robot": robot, "sensor": sensor, "indicator": indicator,
