@@ -296,20 +296,22 @@ def simulate(
 def demo(
     out_dir: Annotated[Path, typer.Option("--out", help="Folder for the database.")] = Path(
         "jointscope-demo"),
-    weeks: Annotated[int, typer.Option("--weeks", min=1, help="Weekly tests after the "
+    weeks: Annotated[int, typer.Option("--weeks", min=1, help="Weekly visits after the "
                                        "baseline.")] = 12,
-    fault: Annotated[str, typer.Option("--fault", help="shoulder_friction, elbow_friction or "
-                                       "elbow_backlash.")] = "shoulder_friction",
+    fault: Annotated[str, typer.Option("--fault", help="elbow_friction, shoulder_friction or "
+                                       "elbow_backlash.")] = "elbow_friction",
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
     with_report: Annotated[bool, typer.Option("--report/--no-report", help="Write the robot "
                                               "report (report.html in --out).")] = True,
 ) -> None:
     """The maintenance workflow on the digital twin, end to end.
 
-    Five healthy tests make the baseline; then a test a week while the fault grows. Every
-    test is simulated, analysed, stored and assessed: condition level (O no defect, S repair
-    at the earliest convenience, H failure soon, E shut down now), the located joint and the
-    projected time to the alarm limit. The database stays in --out for 'jointscope status',
+    Five healthy visits make the baselines; then a visit a week while the fault grows. A
+    visit is two tests, shoulder-excited and elbow-excited. Every test is simulated,
+    analysed, stored and assessed: condition level (O no defect, S repair at the earliest
+    convenience, H failure soon, E shut down now), the located joint and the fault's kind
+    (friction or backlash, from its change signature), and the projected time to the alarm
+    limit. The database stays in --out for 'jointscope status',
     with an HTML report of the robot beside it. Examples:
 
       jointscope demo
@@ -324,24 +326,24 @@ def demo(
         raise ConfigError(f"--fault must be one of {', '.join(GROWTH)}, got {fault!r}")
     unit = "rad" if fault == "elbow_backlash" else "N·m"
     table = Table(title=f"twin-1: {fault.replace('_', ' ')} growing weekly "
-                        f"(baseline: 5 healthy tests)", title_justify="left")
-    for col in ("week", f"fault [{unit}]", "level", "score", "located joint", "confidence",
-                "days to alarm"):
+                        f"(baseline: 5 healthy visits)", title_justify="left")
+    for col in ("week", f"fault [{unit}]", "level", "score", "located joint", "kind",
+                "confidence", "days to alarm"):
         table.add_column(col, justify="right")
 
     def add_row(a: dict) -> None:
         to_alarm = a["to_alarm_days"]
         table.add_row(str(a["week"]), f"{a['fault_level']:.3g}", a["level"],
-                      f"{a['score']:.1f}", a["located_joint"] or "—",
-                      f"{a['confidence']:.2f}",
+                      f"{a['score']:.1f}", a["located_joint"] or "—", a["fault_kind"] or "—",
+                      f"{a['confidence']:.2f}" if a["located_joint"] else "—",
                       "—" if to_alarm is None else ("now" if to_alarm == 0 else f"{to_alarm:.0f}"))
 
     if json_out:
         rows = run_demo(out_dir, weeks=weeks, fault=fault)
         report = _demo_report(out_dir) if with_report else None
         out.print_json(json.dumps({"weeks": [{k: r[k] for k in (
-            "week", "fault_level", "level", "score", "located_joint", "confidence",
-            "to_alarm_days", "test")} for r in rows],
+            "week", "fault_level", "level", "score", "located_joint", "fault_kind",
+            "confidence", "to_alarm_days", "tests")} for r in rows],
             "database": str(out_dir / "jointscope.db"),
             "report": None if report is None else str(report)}))
         return
@@ -773,6 +775,93 @@ def report(
         out.print_json(json.dumps({"report": str(output), "of": what, "bytes": size}))
     else:
         _info(f"report of {what} written to {output} ({size / 1e6:.1f} MB)")
+
+
+bench_app = typer.Typer(help="Benchmarks of the method on the digital twin.",
+                        no_args_is_help=True)
+app.add_typer(bench_app, name="bench")
+
+
+@bench_app.command("detection")
+@friendly_errors
+def bench_detection(
+    reduced: Annotated[bool, typer.Option("--reduced", help="3 robots, 2 held-out healthy "
+                                          "visits each (about 15 s; what CI runs).")] = False,
+    robots: Annotated[int | None, typer.Option("--robots", min=2, help="Robots in the fleet "
+                                               "(default 12).")] = None,
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="Write the metrics as "
+                                                "JSON to this file.")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+) -> None:
+    """Detection quality: a fleet of twin robots with friction and backlash at three
+    severities, through ingest and assessment.
+
+    Per fault type and severity: AUROC of the score against held-out healthy visits,
+    detection at the alert limit, localisation, friction-versus-backlash classification,
+    Spearman of score with severity — and the thesis's method (rms_ratio at location A
+    against its baseline mean + 3σ) beside it. Exit code 1 if a target is missed. Examples:
+
+      jointscope bench detection
+
+      jointscope bench detection --reduced --json
+    """
+    import dataclasses
+    import time
+
+    from jointscope.bench.detection import Suite, metrics, run
+
+    suite = Suite.reduced() if reduced else Suite()
+    if robots is not None:
+        suite = dataclasses.replace(suite, n_robots=robots)
+    start = time.perf_counter()
+    with _progress(hidden=json_out) as progress:
+        task = progress.add_task("simulating, ingesting, assessing", total=suite.n_tests)
+        rows = run(suite, on_test=lambda done, total: progress.update(task, completed=done))
+    m = metrics(rows)
+    m["seconds"] = time.perf_counter() - start
+    m["suite"] = {k: v for k, v in dataclasses.asdict(suite).items() if k != "severities"}
+    m["suite"]["severities"] = {k: dict(v) for k, v in suite.severities.items()}
+    if output is not None:
+        output.write_text(json.dumps(m, indent=1))
+    if json_out:
+        out.print_json(json.dumps(m))
+    else:
+        _print_detection(m)
+    if not m["targets"]["all_met"]:
+        raise typer.Exit(1)
+
+
+def _print_detection(m: dict) -> None:
+    h = m["healthy"]
+    table = Table(title=f"detection on {m['suite']['n_robots']} twin robots "
+                        f"({m['seconds']:.0f} s); alert limit {m['alert']:g}",
+                  title_justify="left")
+    for col in ("fault", "severity", "AUROC", "detected", "located", "kind right",
+                "thesis AUROC", "thesis detected", "thesis located"):
+        table.add_column(col, justify="right")
+
+    def pct(v):
+        return "—" if v is None else f"{100 * v:.0f} %"
+
+    for fault, entry in m["faults"].items():
+        for sev in ("low", "moderate", "high"):
+            e = entry.get(sev)
+            if e is None:
+                continue
+            t = e["thesis"]
+            table.add_row(fault.replace("_", " "), sev, f"{e['auroc']:.3f}", pct(e["detection"]),
+                          pct(e["localisation"]), pct(e["classification"]),
+                          f"{t['auroc']:.2f}", pct(t["detection"]), pct(t["localisation"]))
+    out.print(table)
+    out.print(f"healthy visits: {h['sessions']}, false alarms {pct(h['false_alarm_rate'])} "
+              f"(thesis method {pct(h['thesis_false_alarm_rate'])}), score median "
+              f"{h['score_median']:.2f}, max {h['score_max']:.2f}")
+    for fault, entry in m["faults"].items():
+        sp = entry["spearman"]
+        out.print(f"{fault}: Spearman per robot {sp['per_robot_mean']:.2f} (thesis "
+                  f"{sp['thesis_per_robot_mean']:.2f}), pooled {sp['pooled']:.3f}")
+    missed = [k for k, v in m["targets"]["checks"].items() if not v]
+    out.print("targets: all met" if not missed else f"targets missed: {', '.join(missed)}")
 
 
 def _print_frf_check(file: Path, frf, plan, json_out: bool) -> None:

@@ -12,25 +12,38 @@ def rank(level):
     return LEVELS.index(level)
 
 
-def test_growing_shoulder_friction_climbs_the_levels_and_is_located(tmp_path):
-    rows = run_demo(tmp_path, weeks=10, fault="shoulder_friction")
+def check_climb(rows, joint, kind):
     levels = [r["level"] for r in rows]
-    assert all(rank(a) <= rank(b) for a, b in itertools.pairwise(levels))
-    assert levels[0] == "O" and levels[-1] == "E" and {"S", "H"} <= set(levels)
-    assert all(r["located_joint"] == "shoulder" for r in rows if r["level"] != "O")
+    assert all(rank(a) <= rank(b) for a, b in itertools.pairwise(levels)), levels
+    assert levels[0] == "O" and levels[-1] == "E" and {"S", "H"} <= set(levels), levels
+    assert all(r["located_joint"] == joint for r in rows if r["level"] != "O")
+    assert all(r["fault_kind"] == kind for r in rows if r["level"] != "O")
     # The projected time to the alarm shrinks while the score is still below it.
     ahead = [r["to_alarm_days"] for r in rows if r["to_alarm_days"]]
     assert ahead == sorted(ahead, reverse=True) and len(ahead) >= 2
+
+
+def test_growing_elbow_friction_climbs_the_levels_and_is_located(tmp_path):
+    rows = run_demo(tmp_path, weeks=12, fault="elbow_friction")
+    check_climb(rows, "elbow", "friction")
+    assert all(len(r["tests"]) == 2 and len(r["session"]["tests"]) == 2 for r in rows)
     assert (tmp_path / "jointscope.db").exists()
 
 
 def test_healthy_weeks_stay_o(tmp_path):
-    rows = run_demo(tmp_path, weeks=6, fault="shoulder_friction", growth=0.0)
+    rows = run_demo(tmp_path, weeks=6, fault="elbow_friction", growth=0.0)
     assert [r["level"] for r in rows] == ["O"] * 6
+    assert all(r["located_joint"] is None for r in rows)
+
+
+@pytest.mark.slow
+def test_growing_shoulder_friction_is_located_at_the_shoulder(tmp_path):
+    rows = run_demo(tmp_path, weeks=12, fault="shoulder_friction")
+    check_climb(rows, "shoulder", "friction")
 
 
 @pytest.mark.slow
 def test_growing_elbow_backlash_is_located_at_the_elbow(tmp_path):
     rows = run_demo(tmp_path, weeks=10, fault="elbow_backlash")
     assert rows[-1]["level"] in ("H", "E")
-    assert [r["located_joint"] for r in rows[-4:]] == ["elbow"] * 4
+    assert all(r["located_joint"] == "elbow" and r["fault_kind"] == "backlash" for r in rows)

@@ -28,7 +28,7 @@ elbow jump; the largest-jump rule then blames the shoulder (validation.md).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -249,6 +249,19 @@ class Assessment:
     trend: dict | None
     limits: Limits = Limits()
     warnings: tuple[str, ...] = ()
+    session: dict = field(default_factory=dict)  # visit: tests, score, diagnosis
+
+    @property
+    def diagnosis(self) -> dict | None:
+        """The signature diagnosis of the visit (fault, joint, kind, similarity,
+        confidence), None without a signature library for the robot model."""
+        return self.session.get("diagnosis")
+
+    @property
+    def fault_kind(self) -> str | None:
+        """'friction' or 'backlash' when a fault is located by its signature."""
+        d = self.diagnosis
+        return d["kind"] if d is not None and self.located_joint is not None else None
 
     @property
     def meaning(self) -> str:
@@ -274,7 +287,8 @@ class Assessment:
             "trend": self.trend,
             "limits": {k: getattr(self.limits, k) for k in (
                 "alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump")},
-            "warnings": list(self.warnings),
+            "warnings": list(self.warnings), "session": self.session,
+            "fault_kind": self.fault_kind,
         }
 
     @classmethod
@@ -294,7 +308,7 @@ class Assessment:
             indicator_score=floats(d["indicator_score"]),
             worst_indicator=tuple(d["worst_indicator"]), jumps=dict(d["jumps"]),
             trend=d.get("trend"), limits=Limits(**d.get("limits", {})),
-            warnings=tuple(d.get("warnings", ())),
+            warnings=tuple(d.get("warnings", ())), session=d.get("session") or {},
         )
 
     @property

@@ -106,6 +106,32 @@ def build_baseline(
                          min_log_std)
 
 
+#: Half-width [lines] of the window over which the baseline's line variance is pooled.
+POOL_LINES = 3
+
+
+def _line_scatter(x: np.ndarray, n: int, min_log_std: float) -> np.ndarray:
+    """Scatter of a new test about the baseline mean, per line: the sample variance pooled
+    over ±POOL_LINES neighbouring lines, times (1 + 1/n) for the mean's own error.
+
+    Why pooled: from n = 5 tests a single line's variance has 4 degrees of freedom, and
+    E[σ²/s²] = (n−1)/(n−3) = 2 — a healthy test would score √2.4 ≈ 1.55 on average and
+    heavy-tailed. Pooling 7 lines (28 degrees of freedom) brings that factor to 1.08, and
+    the (1 + 1/n) term accounts for comparing with a mean of only n tests, so a healthy
+    test scores ≈ 1 (docs/validation.md, detection benchmark).
+    """
+    var = np.nanvar(x, axis=0, ddof=1)
+    finite = np.isfinite(var)
+    k = np.ones(2 * POOL_LINES + 1)
+    summed = np.apply_along_axis(lambda v: np.convolve(v, k, mode="same"), -1,
+                                 np.where(finite, var, 0.0))
+    count = np.apply_along_axis(lambda v: np.convolve(v, k, mode="same"), -1,
+                                finite.astype(float))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pooled = np.where(finite, summed / count, np.nan)
+    return np.maximum(np.sqrt(pooled * (1 + 1 / n)), min_log_std)
+
+
 def _assemble(sensors, indicator_names, centre, spread, lm, lr, coherence, n, min_log_std):
     return Baseline(
         sensors=tuple(sensors),
@@ -113,9 +139,9 @@ def _assemble(sensors, indicator_names, centre, spread, lm, lr, coherence, n, mi
         centre=centre,
         spread=spread,
         log_mag_mean=np.nanmean(lm, axis=0),
-        log_mag_std=np.maximum(np.nanstd(lm, axis=0, ddof=1), min_log_std),
+        log_mag_std=_line_scatter(lm, n, min_log_std),
         log_ratio_mean=np.nanmean(lr, axis=0),
-        log_ratio_std=np.maximum(np.nanstd(lr, axis=0, ddof=1), min_log_std),
+        log_ratio_std=_line_scatter(lr, n, min_log_std),
         weight=np.nanmean(coherence, axis=0),
         n_tests=n,
     )
@@ -132,10 +158,25 @@ class Scores:
 
     @property
     def combined(self) -> np.ndarray:
-        """The larger of the FRF and H/G scores, per sensor. The scalar indicators' z-score
-        is reported but not combined: with a handful of baseline tests the spread of the
-        ill-conditioned indicators is far below their scatter (validation.md)."""
+        """The larger of the FRF and H/G scores, per sensor (shown on the chain figure)."""
         return np.fmax(self.frf, self.htf)
+
+    @property
+    def overall(self) -> float:
+        """The test's change score: the RMS over sensors of the FRF score.
+
+        Why this and not the largest per-sensor score: a joint fault changes the whole arm's
+        dynamics, so it moves every sensor's FRF, while the noise of the sensors is
+        independent — the RMS keeps the fault and averages the noise. On the detection
+        benchmark the maximum over sensors and over FRF and H/G scores gave healthy sessions
+        a median 1.5 and 10 % above 3; this gives a median 0.95 and none above 2 with the
+        same separation of the faults (validation.md). The H/G score is heavier-tailed when
+        healthy (ill-conditioned lines near antiresonances) and serves localisation along
+        the chain; the scalar indicators' z-scores are reported only (with 5 baseline tests
+        their MAD is far below their scatter).
+        """
+        finite = self.frf[np.isfinite(self.frf)]
+        return float(np.sqrt(np.mean(finite**2))) if finite.size else float("nan")
 
 
 def _spectral_score(dev: np.ndarray, std: np.ndarray, weight: np.ndarray) -> np.ndarray:

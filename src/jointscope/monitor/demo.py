@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 from jointscope import io
 from jointscope.analysis import analyze
+from jointscope.monitor.assess import LEVELS
 from jointscope.monitor.store import Store
 from jointscope.robot import RobotSpec
 from jointscope.sim.scenario import Scenario
@@ -19,15 +21,21 @@ ROBOT = {
 }
 
 
+EXCITED = ("shoulder", "elbow")
+START = datetime(2026, 1, 5, 8, tzinfo=UTC)
+
 #: Weekly growth of each fault in the demo [N·m or rad].
-GROWTH = {"shoulder_friction": 0.15, "elbow_friction": 0.1, "elbow_backlash": 1e-4}
+GROWTH = {"shoulder_friction": 0.15, "elbow_friction": 0.065, "elbow_backlash": 1e-4}
 
 
-def run_demo(out_dir: Path, weeks: int = 12, fault: str = "shoulder_friction",
+def run_demo(out_dir: Path, weeks: int = 12, fault: str = "elbow_friction",
              growth: float | None = None,
              on_week: Callable[[dict], None] | None = None) -> list[dict]:
-    """Five healthy baseline tests, then weekly tests while ``fault`` grows by ``growth``
-    per week; every test is ingested and assessed. Returns the weekly assessments."""
+    """Five healthy baseline visits, then a visit a week while ``fault`` grows by ``growth``
+    per week. A visit is two tests an hour apart, shoulder-excited then elbow-excited; both
+    are ingested and assessed, and the second assessment combines the visit. Returns one
+    row per week: the visit's level (the worse of its tests'), score, located joint and
+    fault kind, and the projected days to alarm (the sooner of its tests')."""
     growth = GROWTH[fault] if growth is None else growth
     out_dir.mkdir(parents=True, exist_ok=True)
     db = out_dir / "jointscope.db"
@@ -37,14 +45,18 @@ def run_demo(out_dir: Path, weeks: int = 12, fault: str = "shoulder_friction",
     store.upgrade()
     if "twin-1" not in store.robot_ids():
         store.add_robot(RobotSpec.from_dict(ROBOT))
-    base = Scenario(name="demo", seed=1000, recorded_at="2026-01-05T08:00:00+00:00").with_overrides(
-        {"nuisance.parameter_scatter": 0.02, "nuisance.amplitude_jitter": 0.01})
+    base = Scenario(name="demo", seed=1000).with_overrides(
+        {"nuisance.parameter_scatter": 0.01, "nuisance.amplitude_jitter": 0.01})
     tmp = out_dir / "recordings"
     tmp.mkdir(exist_ok=True)
 
-    def ingest(scenario: Scenario, index: int) -> int:
-        rec = scenario.simulate(repeat_index=index)
-        path = tmp / f"test_{index:03d}.h5"
+    def ingest(scenario: Scenario, index: int, excited: str) -> int:
+        # Visit `index` is `index` weeks after the first; the elbow test an hour later.
+        when = START + timedelta(days=7 * index, hours=1 if excited == "elbow" else 0)
+        rec = scenario.with_overrides({
+            "test.excited": excited, "seed": 1000 + 2 * index + (excited == "elbow"),
+            "recorded_at": when.isoformat()}).simulate()
+        path = tmp / f"test_{index:03d}_{excited}.h5"
         io.write(rec, path)
         return store.ingest("twin-1", analyze(rec), path.read_bytes(), new_config=index < 5)
 
@@ -55,16 +67,21 @@ def run_demo(out_dir: Path, weeks: int = 12, fault: str = "shoulder_friction",
 
 
 def _weeks(store, base, ingest, weeks, fault, growth, on_week) -> list[dict]:
-    baseline_ids = [ingest(base, i) for i in range(5)]
-    store.set_baseline("twin-1", baseline_ids)
+    for excited in EXCITED:
+        store.set_baseline("twin-1", [ingest(base, i, excited) for i in range(5)])
     rows = []
     for week in range(1, weeks + 1):
         level_now = growth * week
         scenario = base.with_overrides({f"faults.{fault}": level_now})
-        test_id = ingest(scenario, 4 + week)
-        a = store.assess(test_id)
-        a = {**a.to_dict(), "week": week, "fault_level": level_now}
-        rows.append(a)
+        visit = [store.assess(ingest(scenario, 4 + week, excited)) for excited in EXCITED]
+        last = visit[-1].to_dict()
+        alarms = [a.to_alarm_days for a in visit if a.to_alarm_days is not None]
+        row = {**last, "week": week, "fault_level": level_now,
+               "level": max((a.level for a in visit), key=LEVELS.index),
+               "score": last["session"]["score"], "fault_kind": visit[-1].fault_kind,
+               "to_alarm_days": min(alarms) if alarms else None,
+               "tests": [a.test for a in visit]}
+        rows.append(row)
         if on_week:
-            on_week(a)
+            on_week(row)
     return rows

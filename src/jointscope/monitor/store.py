@@ -14,7 +14,7 @@ import io as _io
 import json
 import os
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
@@ -42,9 +42,13 @@ from jointscope.monitor.schema import (
     SpectrumRow,
     TestRow,
 )
+from jointscope.monitor.signatures import builtin_library, change_features
 from jointscope.robot import RobotSpec
 
 DEFAULT_URL = "sqlite:///jointscope.db"
+#: Tests of one robot recorded within this many hours of each other form one maintenance
+#: visit (session): their scores and signatures are combined.
+SESSION_HOURS = 12.0
 MIGRATIONS = Path(__file__).parent / "migrations"
 
 
@@ -383,11 +387,11 @@ class Store:
             spec = RobotSpec.from_dict(json.loads(s.get(RobotRow, test.robot_id).spec))
             _, ind, frf, htf, coh = self._test_arrays(s, test_id, list(base.sensors))
             sc = score_test(base, ind, frf, htf, coh)
-            combined = sc.combined
-            worst = int(np.nanargmax(combined))
-            score = float(combined[worst])
+            worst = int(np.nanargmax(np.where(np.isfinite(sc.frf), sc.frf, -np.inf)))
+            score = sc.overall
             links = [spec.sensor(n).link for n in base.sensors]
             where = locate(spec.joint_names, links, sc.htf, limits)
+            session = self._session(s, test, base, frf, coh, score, spec)
             # Trend over this configuration's assessed tests, in days.
             history = s.execute(
                 select(TestRow.recorded_at, AssessmentRow.score)
@@ -401,10 +405,16 @@ class Store:
             tr = trend(days, [r[1] for r in history] + [score], limits)
             interval = float(np.median(np.diff(days))) if len(days) > 1 else 1.0
             lvl = level(score, limits, tr, test_interval=max(interval, 1e-9))
+            diagnosis = session.get("diagnosis")
+            if diagnosis is not None:  # the signature library of this robot model decides
+                located = diagnosis["joint"] if session["score"] >= limits.alert else None
+                confidence = diagnosis["confidence"]
+            else:  # no library: the chain rule on the H/G scores
+                located, confidence = where.joint, where.confidence
             result = Assessment(
                 test=test_id, robot=test.robot_id, excited_joint=test.excited_joint,
                 recorded_at=_aware(test.recorded_at).isoformat(), level=lvl, score=score,
-                located_joint=where.joint, confidence=where.confidence,
+                located_joint=located, confidence=confidence,
                 worst_sensor=base.sensors[worst],
                 to_alarm_days=None if tr is None else _finite(tr.to_alarm),
                 joints=tuple(spec.joint_names), sensors=tuple(base.sensors),
@@ -418,17 +428,60 @@ class Store:
                     "slope_per_day": tr.slope, "to_alert_days": _finite(tr.to_alert),
                     "to_alarm_days": _finite(tr.to_alarm),
                     "to_alarm_range_days": [_finite(v) for v in tr.to_alarm_range]},
-                limits=limits, warnings=tuple(json.loads(test.warnings)))
+                limits=limits, warnings=tuple(json.loads(test.warnings)), session=session)
             old = s.scalars(select(AssessmentRow).where(AssessmentRow.test_id == test_id)).first()
             if old is not None:
                 s.delete(old)
                 s.flush()
             s.add(AssessmentRow(test_id=test_id, baseline_id=baseline_id, level=lvl,
-                                score=score, located_joint=where.joint,
-                                confidence=where.confidence, worst_sensor=base.sensors[worst],
+                                score=score, located_joint=located,
+                                confidence=confidence, worst_sensor=base.sensors[worst],
                                 to_alarm_days=result.to_alarm_days,
                                 detail=json.dumps(result.to_dict())))
             return result
+
+    def _session(self, s: Session, test: TestRow, base: Baseline, frf: np.ndarray,
+                 coh: np.ndarray, score: float, spec: RobotSpec) -> dict:
+        """The maintenance visit this test belongs to: the robot's tests of other
+        configurations recorded within SESSION_HOURS of it. Returns its tests, its score (the
+        largest of its tests') and, if the robot model has a signature library, the
+        diagnosis from every test of the visit combined."""
+        window = timedelta(hours=SESSION_HOURS)
+        t0 = _aware(test.recorded_at)
+        others = [t for t in s.scalars(select(TestRow).where(
+            TestRow.robot_id == test.robot_id, TestRow.config_key != test.config_key))
+            if abs(_aware(t.recorded_at) - t0) <= window]
+        library = builtin_library(spec.model) if spec.model else None
+        usable = library is not None and tuple(base.sensors) == library.sensors
+        f = self._test_f(s, test.id)
+        features = {test.excited_joint: change_features(f, frf, coh, base, library.edges)
+                    } if usable else {}
+        tests, scores = [test.id], [score]
+        for other in others:
+            found = self._baseline(s, other.robot_id, other.config_key)
+            if found is None or other.excited_joint in features:
+                continue
+            o_base = found[1]
+            _, o_ind, o_frf, o_htf, o_coh = self._test_arrays(s, other.id, list(o_base.sensors))
+            tests.append(other.id)
+            scores.append(score_test(o_base, o_ind, o_frf, o_htf, o_coh).overall)
+            if usable and tuple(o_base.sensors) == library.sensors:
+                features[other.excited_joint] = change_features(
+                    self._test_f(s, other.id), o_frf, o_coh, o_base, library.edges)
+        out: dict = {"tests": tests, "score": float(np.nanmax(scores))}
+        if usable and any(e in features for e in library.excitations):
+            d = library.classify(features)
+            out["diagnosis"] = {
+                "method": "signature", "library": library.model, "fault": d.fault,
+                "joint": d.joint, "kind": d.kind, "similarity": d.similarity,
+                "confidence": float(d.margin / max(1 - (d.similarity - d.margin), 1e-9)),
+                "similarities": d.similarities,
+                "excitations": [e for e in library.excitations if e in features]}
+        return out
+
+    def _test_f(self, s: Session, test_id: int) -> np.ndarray:
+        row = s.scalars(select(SpectrumRow.f).where(SpectrumRow.test_id == test_id)).first()
+        return _from_npy(row)
 
     def assessment(self, test_id: int) -> Assessment | None:
         """The stored assessment of a test (None if it has none)."""

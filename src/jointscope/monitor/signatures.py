@@ -1,0 +1,208 @@
+"""Fault signatures: which fault a change looks like — joint and kind — from its pattern.
+
+A joint fault changes the whole arm's FRFs, so the *size* of the change does not say where
+the fault is; its *pattern* does. Friction that sticks stiffens a joint and lifts the modes
+it takes part in; backlash softens it and lowers them; a fault at the shoulder and one at the
+elbow move different modes at different sensors. The pattern of a test is its change
+feature vector: per sensor and frequency band, the coherence-weighted mean of the signed
+deviation of ln|G| from the baseline mean in units of the baseline's scatter. For a
+**session** — the tests of one maintenance visit, one per excited joint — the vectors of its
+tests are concatenated and normalised to unit length.
+
+A :class:`SignatureLibrary` holds one unit centroid per fault class (e.g. "elbow_backlash"),
+made from simulated faults on the robot model's digital twin (a fleet disjoint from any
+benchmark's), and classifies by the largest cosine similarity. It answers for the robot model
+it was made for; other robots fall back to the chain rule of :mod:`jointscope.monitor.assess`.
+The library of the built-in twin ships with the package (``monitor/data/twin-2link.npz``,
+rebuilt by ``python benchmarks/build_signatures.py``).
+"""
+
+from __future__ import annotations
+
+import io as _io
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from jointscope.errors import StoreError
+from jointscope.monitor.baseline import Baseline
+
+#: Band edges of the change features [Hz]: 2 Hz wide from 0.5 Hz.
+DEFAULT_EDGES = tuple(float(v) for v in np.arange(0.5, 52.0, 2.0))
+
+
+def change_features(f: np.ndarray, frf: np.ndarray, coherence: np.ndarray,
+                    baseline: Baseline, edges: Sequence[float] = DEFAULT_EDGES) -> np.ndarray:
+    """Signed, band-averaged change of ln|G| against a baseline, in baseline σ.
+
+    Parameters
+    ----------
+    f : ndarray, shape (n_freq,)
+        [Hz]
+    frf, coherence : ndarray, shape (n_sensors, n_freq)
+        The test's FRFs (complex) and coherence, sensors in the baseline's order.
+    baseline : Baseline
+    edges : sequence of float
+        Band edges [Hz].
+
+    Returns
+    -------
+    ndarray, shape (n_sensors * (len(edges) - 1),)
+        Sensor-major; a band with no usable line gives 0.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = (np.log(np.abs(frf)) - baseline.log_mag_mean) / baseline.log_mag_std
+    w = np.minimum(baseline.weight, coherence)
+    ok = np.isfinite(z) & np.isfinite(w)
+    z = np.where(ok, z, 0.0)
+    w = np.where(ok, w, 0.0)
+    edges = np.asarray(edges, dtype=float)
+    band = np.searchsorted(edges, f, side="right") - 1  # band index of each line
+    inside = (band >= 0) & (band < edges.size - 1)
+    n_bands = edges.size - 1
+    out = np.zeros((z.shape[0], n_bands))
+    for s in range(z.shape[0]):
+        num = np.bincount(band[inside], weights=(w[s] * z[s])[inside], minlength=n_bands)
+        den = np.bincount(band[inside], weights=w[s][inside], minlength=n_bands)
+        out[s] = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+    return out.ravel()
+
+
+def session_vector(features: Mapping[str, np.ndarray], excitations: Sequence[str]) -> np.ndarray:
+    """Concatenate per-excitation features in ``excitations`` order (zeros where a session
+    lacks one) and normalise to unit length."""
+    size = next(iter(features.values())).size
+    parts = [np.asarray(features.get(e, np.zeros(size)), dtype=float) for e in excitations]
+    v = np.concatenate(parts)
+    norm = np.linalg.norm(v)
+    return v / norm if norm > 0 else v
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """What the change looks like."""
+
+    fault: str  # class name, e.g. "elbow_backlash"
+    joint: str
+    kind: str  # "friction" or "backlash"
+    similarity: float  # cosine similarity to the class centroid, in [-1, 1]
+    margin: float  # similarity minus the runner-up's
+    similarities: dict[str, float]
+
+
+@dataclass(frozen=True, eq=False)
+class SignatureLibrary:
+    """Unit centroids of fault classes for one robot model.
+
+    Attributes
+    ----------
+    model : str
+        The robot model (RobotSpec.model) it was made for.
+    sensors : tuple of str
+        Sensor order of the features.
+    excitations : tuple of str
+        Excited joints, in the order their features are concatenated.
+    edges : tuple of float
+        Band edges [Hz].
+    faults, joints, kinds : tuple of str
+        Per class.
+    centroids : ndarray, shape (n_classes, n_features)
+        Unit vectors over the full session (every excitation).
+    n_sessions : int
+        Sessions each centroid was averaged from.
+    """
+
+    model: str
+    sensors: tuple[str, ...]
+    excitations: tuple[str, ...]
+    edges: tuple[float, ...]
+    faults: tuple[str, ...]
+    joints: tuple[str, ...]
+    kinds: tuple[str, ...]
+    centroids: np.ndarray
+    n_sessions: int
+
+    def classify(self, features: Mapping[str, np.ndarray]) -> Diagnosis:
+        """Diagnose a session from its per-excitation feature vectors (``{excited joint:
+        change_features(...)}``); excitations it lacks are left out of the comparison."""
+        present = [e for e in self.excitations if e in features]
+        if not present:
+            raise ValueError(f"no features for any of {self.excitations}")
+        n = self.centroids.shape[1] // len(self.excitations)
+        cols = np.concatenate([np.arange(i * n, (i + 1) * n)
+                               for i, e in enumerate(self.excitations) if e in features])
+        c = self.centroids[:, cols]
+        c = c / np.maximum(np.linalg.norm(c, axis=1, keepdims=True), 1e-12)
+        v = session_vector({e: features[e] for e in present}, present)
+        sims = c @ v
+        order = np.argsort(sims)[::-1]
+        best = int(order[0])
+        margin = float(sims[best] - sims[order[1]]) if sims.size > 1 else float(sims[best])
+        return Diagnosis(self.faults[best], self.joints[best], self.kinds[best],
+                         float(sims[best]), margin,
+                         {k: float(v) for k, v in zip(self.faults, sims, strict=True)})
+
+    # -- persistence ---------------------------------------------------------------------
+
+    def to_bytes(self) -> bytes:
+        meta = {"model": self.model, "sensors": self.sensors, "excitations": self.excitations,
+                "edges": self.edges, "faults": self.faults, "joints": self.joints,
+                "kinds": self.kinds, "n_sessions": self.n_sessions}
+        buf = _io.BytesIO()
+        np.savez_compressed(buf, centroids=self.centroids, meta=np.array(json.dumps(meta)))
+        return buf.getvalue()
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> SignatureLibrary:
+        with np.load(_io.BytesIO(data), allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            centroids = z["centroids"]
+        return cls(model=meta["model"], sensors=tuple(meta["sensors"]),
+                   excitations=tuple(meta["excitations"]), edges=tuple(meta["edges"]),
+                   faults=tuple(meta["faults"]), joints=tuple(meta["joints"]),
+                   kinds=tuple(meta["kinds"]), centroids=centroids,
+                   n_sessions=int(meta["n_sessions"]))
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_bytes(self.to_bytes())
+
+
+def build_library(model: str, sensors: Sequence[str], excitations: Sequence[str],
+                  sessions: Sequence[tuple[str, str, str, Mapping[str, np.ndarray]]],
+                  edges: Sequence[float] = DEFAULT_EDGES) -> SignatureLibrary:
+    """Average the unit session vectors of labelled faulty sessions into unit centroids.
+
+    Parameters
+    ----------
+    sessions : sequence of (fault, joint, kind, {excited joint: features})
+    """
+    classes: dict[str, list] = {}
+    labels: dict[str, tuple[str, str]] = {}
+    for fault, joint, kind, feats in sessions:
+        classes.setdefault(fault, []).append(session_vector(feats, excitations))
+        labels[fault] = (joint, kind)
+    faults = tuple(sorted(classes))
+    c = np.stack([np.mean(classes[k], axis=0) for k in faults])
+    c /= np.linalg.norm(c, axis=1, keepdims=True)
+    return SignatureLibrary(model=model, sensors=tuple(sensors), excitations=tuple(excitations),
+                            edges=tuple(float(e) for e in edges), faults=faults,
+                            joints=tuple(labels[k][0] for k in faults),
+                            kinds=tuple(labels[k][1] for k in faults), centroids=c,
+                            n_sessions=min(len(v) for v in classes.values()))
+
+
+def builtin_library(model: str) -> SignatureLibrary | None:
+    """The shipped library of a robot model, or None."""
+    name = f"{model}.npz"
+    try:
+        data = resources.files("jointscope.monitor").joinpath("data", name).read_bytes()
+    except (FileNotFoundError, OSError):
+        return None
+    try:
+        return SignatureLibrary.from_bytes(data)
+    except (ValueError, KeyError) as exc:
+        raise StoreError(f"the signature library {name} is corrupt: {exc}") from None

@@ -1,0 +1,60 @@
+"""Signature library: features, classification, persistence, the shipped library."""
+
+import numpy as np
+import pytest
+
+from jointscope.monitor.baseline import build_baseline
+from jointscope.monitor.signatures import (
+    DEFAULT_EDGES,
+    SignatureLibrary,
+    build_library,
+    builtin_library,
+    change_features,
+    session_vector,
+)
+
+F = np.arange(0, 62.5, 0.245)
+
+
+def _baseline(rng, n=5):
+    G = (1 + 0.01 * rng.standard_normal((n, 2, F.size))) * np.exp(1j * F / 10)
+    return build_baseline(["A", "B"], ["x"], np.ones((n, 2, 1)), G, G, np.ones((n, 2, F.size)))
+
+
+def test_change_features_are_the_signed_band_means_in_baseline_sigma():
+    rng = np.random.default_rng(1)
+    base = _baseline(rng)
+    shift = np.where((F >= 10.5) & (F < 12.5), 0.1, 0.0)  # +0.1 in ln|G| in one band
+    frf = np.exp(base.log_mag_mean + shift)
+    feats = change_features(F, frf, np.ones((2, F.size)), base).reshape(2, -1)
+    band = list(DEFAULT_EDGES).index(10.5)
+    sigma = base.log_mag_std[:, (F >= 10.5) & (F < 12.5)].mean(axis=1)
+    assert feats[:, band] == pytest.approx(0.1 / sigma, rel=0.15)
+    others = np.delete(feats, band, axis=1)
+    assert np.abs(others).max() < 1e-9
+
+
+def test_library_classifies_by_pattern_not_size_and_round_trips():
+    rng = np.random.default_rng(2)
+    pats = {"a": rng.standard_normal(8), "b": rng.standard_normal(8)}
+    sessions = [(k, "j_" + k, "friction" if k == "a" else "backlash",
+                 {"shoulder": p[:4] * s + 0.05 * rng.standard_normal(4),
+                  "elbow": p[4:] * s + 0.05 * rng.standard_normal(4)})
+                for k, p in pats.items() for s in (1.0, 3.0, 10.0)]
+    lib = build_library("m", ["A"], ["shoulder", "elbow"], sessions, edges=(0, 1, 2, 3, 4))
+    d = lib.classify({"shoulder": 50 * pats["b"][:4], "elbow": 50 * pats["b"][4:]})
+    assert (d.fault, d.joint, d.kind) == ("b", "j_b", "backlash") and d.similarity > 0.99
+    # One excitation alone still decides, on its part of the centroids.
+    assert lib.classify({"elbow": pats["a"][4:]}).fault == "a"
+    again = SignatureLibrary.from_bytes(lib.to_bytes())
+    assert np.array_equal(again.centroids, lib.centroids) and again.faults == lib.faults
+    assert np.linalg.norm(session_vector({"elbow": np.ones(4)}, ["shoulder", "elbow"])) == 1.0
+
+
+def test_the_shipped_twin_library_is_there_and_complete():
+    lib = builtin_library("twin-2link")
+    assert lib is not None
+    assert set(lib.faults) == {"shoulder_friction", "elbow_friction", "elbow_backlash"}
+    assert lib.excitations == ("shoulder", "elbow") and lib.sensors == ("A", "B", "C", "D")
+    assert np.allclose(np.linalg.norm(lib.centroids, axis=1), 1.0)
+    assert builtin_library("no-such-model") is None

@@ -1,0 +1,59 @@
+"""The detection benchmark's reduced suite runs end to end and meets its targets (CI)."""
+
+import json
+
+import pytest
+
+from jointscope.bench.detection import (
+    Suite,
+    auroc,
+    cases,
+    fault_value,
+    metrics,
+    run,
+    spearman,
+)
+
+
+def test_auroc_and_spearman_against_hand_results():
+    assert auroc([1, 2, 3], [4, 5]) == 1.0
+    assert auroc([1, 2, 3], [0, 0.5]) == 0.0
+    assert auroc([1, 2], [2, 3]) == pytest.approx((1 + 0.5 + 1 + 1) / 4)
+    assert spearman([0, 1, 2, 3], [1.0, 2.0, 5.0, 9.0]) == pytest.approx(1.0)
+    assert spearman([0, 1, 2, 3], [9.0, 5.0, 2.0, 1.0]) == pytest.approx(-1.0)
+
+
+def test_severities_are_physical_and_the_suite_is_complete():
+    assert fault_value("shoulder_friction", 0.05) == pytest.approx(1.0)  # 5 % of 20 N·m
+    assert fault_value("elbow_friction", 0.05) == pytest.approx(0.2)  # 5 % of 4 N·m
+    assert fault_value("elbow_backlash", 1.0) == pytest.approx(4.363e-4, rel=1e-3)  # 3 arcmin
+    s = Suite.reduced()
+    all_cases = cases(s)
+    assert len(all_cases) == s.n_tests == 3 * 2 * (5 + 2 + 9)
+    assert len({c.seed for c in all_cases}) == len(all_cases)  # every test its own noise
+
+
+@pytest.fixture(scope="module")
+def reduced_rows():
+    return run(Suite.reduced())
+
+
+def test_reduced_suite_meets_the_targets(reduced_rows):
+    m = metrics(reduced_rows)
+    json.dumps(m)  # JSON-ready
+    assert m["healthy"]["sessions"] == 6 and m["healthy"]["false_alarm_rate"] == 0.0
+    assert m["targets"]["all_met"], [k for k, v in m["targets"]["checks"].items() if not v]
+    for fault, entry in m["faults"].items():
+        for sev in ("moderate", "high"):
+            assert entry[sev]["auroc"] == 1.0, (fault, sev)
+    # The thesis's single-sensor rms_ratio separates much worse (validation.md).
+    thesis = [e[s]["thesis"]["auroc"] for e in m["faults"].values() for s in ("moderate", "high")]
+    assert sum(thesis) / len(thesis) < 0.8
+
+
+def test_every_rest_test_was_assessed_with_its_visit(reduced_rows):
+    assessed = [r for r in reduced_rows if r["role"] != "baseline"]
+    assert all(r["assessment"] is not None for r in assessed)
+    elbow = [r for r in assessed if r["excited"] == "elbow"]
+    assert all(len(r["assessment"]["session"]["tests"]) == 2 for r in elbow)
+    assert all(r["assessment"]["session"]["diagnosis"]["method"] == "signature" for r in elbow)
