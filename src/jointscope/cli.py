@@ -836,9 +836,11 @@ def _print_detection(m: dict) -> None:
     table = Table(title=f"detection on {m['suite']['n_robots']} twin robots "
                         f"({m['seconds']:.0f} s); alert limit {m['alert']:g}",
                   title_justify="left")
-    for col in ("fault", "severity", "AUROC", "detected", "located", "kind right",
-                "thesis AUROC", "thesis detected", "thesis located"):
+    for col in ("fault", "severity", "AUROC", "detected", "located", "kind",
+                "thesis: AUROC, det., loc."):
         table.add_column(col, justify="right")
+    short = {"shoulder_friction": "shoulder friction", "elbow_friction": "elbow friction",
+             "elbow_backlash": "elbow backlash"}
 
     def pct(v):
         return "—" if v is None else f"{100 * v:.0f} %"
@@ -849,9 +851,10 @@ def _print_detection(m: dict) -> None:
             if e is None:
                 continue
             t = e["thesis"]
-            table.add_row(fault.replace("_", " "), sev, f"{e['auroc']:.3f}", pct(e["detection"]),
-                          pct(e["localisation"]), pct(e["classification"]),
-                          f"{t['auroc']:.2f}", pct(t["detection"]), pct(t["localisation"]))
+            table.add_row(short.get(fault, fault), sev, f"{e['auroc']:.3f}",
+                          pct(e["detection"]), pct(e["localisation"]),
+                          pct(e["classification"]),
+                          f"{t['auroc']:.2f}, {pct(t['detection'])}, {pct(t['localisation'])}")
     out.print(table)
     out.print(f"healthy visits: {h['sessions']}, false alarms {pct(h['false_alarm_rate'])} "
               f"(thesis method {pct(h['thesis_false_alarm_rate'])}), score median "
