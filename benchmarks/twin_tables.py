@@ -1,6 +1,10 @@
-"""The thesis's Tables 4.5–4.9 measured on the digital twin (one test per level, seed 1).
+"""The thesis's Tables 4.5–4.9 measured on the digital twin.
 
-Run:  python benchmarks/twin_tables.py
+Run:  python benchmarks/twin_tables.py                     # healthy twin, seed 1
+      python benchmarks/twin_tables.py --backlash 5e-4 --seeds 3   # the thesis rig
+                                                                  # (examples/thesis_rig.toml)
+
+With --seeds N every cell is the mean over seeds 1..N.
 """
 
 from __future__ import annotations
@@ -14,10 +18,31 @@ SHOULDER_LEVELS = {"None": 0.0, "Low": 1.0, "Moderate": 2.0, "High": 4.0}  # [N�
 ELBOW_LEVELS = {"None": 0.0, "Low": 0.4, "High": 1.0}  # [N·m]
 
 
+BACKLASH = 0.0  # nominal half-gap of the elbow gear [rad]; set by --backlash
+SEEDS = 1
+
+
+class _Mean:
+    """Indicators (and the effort channel) averaged over the seeds."""
+
+    def __init__(self, results, records):
+        self.channels = {n: type("C", (), {"indicators": {
+            k: float(np.mean([r.channels[n].indicators[k] for r in results]))
+            for k in results[0].channels[n].indicators}})() for n in results[0].channels}
+        self.effort = float(np.mean([np.sqrt(np.mean(rec.samples("effort")[20:] ** 2))
+                                     for rec in records]))
+
+
 def run(fault: str, level: float):
-    sc = Scenario(seed=1).with_overrides({f"faults.{fault}": level})
-    rec = sc.simulate()
-    return analyze(rec), rec
+    results, records = [], []
+    for seed in range(1, SEEDS + 1):
+        sc = Scenario(seed=seed).with_overrides({f"faults.{fault}": level,
+                                                 "robot.elbow.backlash": BACKLASH})
+        rec = sc.simulate()
+        results.append(analyze(rec))
+        records.append(rec)
+    mean = _Mean(results, records)
+    return mean, mean
 
 
 def table_a(title: str, fault: str, levels: dict[str, float]) -> None:
@@ -42,7 +67,7 @@ def table_bc(title: str, fault: str, levels: dict[str, float]) -> None:
     for name, level in levels.items():
         res, rec = run(fault, level)
         b, c = res.channels["B"].indicators, res.channels["C"].indicators
-        effort = np.sqrt(np.mean(rec.samples("effort")[20:] ** 2))
+        effort = rec.effort
         print(f"| {name} ({level:g} N·m) | {b['rms_ratio:full']:.3f} | {b['rms_ratio:0-30']:.3f} | "
               f"{c['rms_ratio:full']:.3f} | {c['rms_ratio:0-30']:.3f} | {b['npr:0-30']:.4f} | "
               f"{c['npr:0-30']:.4f} | {effort:.4f} |")
@@ -61,4 +86,12 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--backlash", type=float, default=0.0,
+                        help="nominal half-gap of the elbow gear [rad]")
+    parser.add_argument("--seeds", type=int, default=1, help="average over seeds 1..N")
+    args = parser.parse_args()
+    BACKLASH, SEEDS = args.backlash, args.seeds
     main()
