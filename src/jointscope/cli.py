@@ -656,8 +656,10 @@ def status(
     if json_out:
         out.print_json(json.dumps({"robots": rows}))
         return
-    table = Table(title="condition", title_justify="left")
-    for col in ("robot", "excited", "test", "level", "meaning", "located joint",
+    table = Table(title="condition", title_justify="left",
+                  caption="O no defect · S repair at the earliest convenience · "
+                          "H failure soon · E shut down now", caption_justify="left")
+    for col in ("robot", "excited", "test", "level", "located joint", "kind",
                 "worst sensor", "days to alarm"):
         table.add_column(col)
     for r in rows:
@@ -665,8 +667,8 @@ def status(
             table.add_row(r["robot"], "", "", "—", "no baseline yet", "", "", "")
             continue
         t = r["to_alarm_days"]
-        table.add_row(r["robot"], r["excited_joint"], str(r["test"]), r["level"], r["meaning"],
-                      r["located_joint"] or "—", r["worst_sensor"],
+        table.add_row(r["robot"], r["excited_joint"], str(r["test"]), r["level"],
+                      r["located_joint"] or "—", r["fault_kind"] or "—", r["worst_sensor"],
                       "—" if t is None else ("now" if t == 0 else f"{t:.0f}"))
     out.print(table)
 

@@ -566,6 +566,8 @@ class Store:
                                 "level": a.level, "meaning": LEVEL_TEXT[a.level],
                                 "score": a.score, "located_joint": a.located_joint,
                                 "confidence": a.confidence, "worst_sensor": a.worst_sensor,
+                                "fault_kind": Assessment.from_dict(json.loads(a.detail))
+                                .fault_kind if a.detail else None,
                                 "to_alarm_days": a.to_alarm_days})
         return out
 
