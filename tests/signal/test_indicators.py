@@ -95,3 +95,28 @@ def test_bad_bands():
         rms_ratio(F, G, G, (20, 10))
     with pytest.raises(SignalError, match="same shape"):
         compute_indicators(F, G, G[:-1], {"full": None})
+
+
+def test_compute_indicators_equals_the_single_indicators_with_invalid_lines():
+    """The batched, per-line-precomputed path gives what each indicator function gives on
+    the valid lines alone (invalid lines and G = 0 lines skipped), to rounding."""
+    rng = np.random.default_rng(5)
+    G = sdof_frf(F, 10, 0.1) * (1 + 0.05 * rng.standard_normal((3, F.size)))
+    H = G * (1 + 0.1 * rng.standard_normal((3, F.size)) + 0.1j * rng.standard_normal((3, F.size)))
+    G[1, 40] = 0.0  # a dead line
+    valid = np.ones(G.shape, bool)
+    valid[:, :5] = False
+    valid[2, 200:210] = False
+    bands = {"full": None, "0-12": (0, 12), "8-14": (8, 14)}
+    got = compute_indicators(F, G, H, bands, valid=valid)
+    for i in range(3):
+        Gi = np.where(valid[i], G[i], np.nan)
+        Hi = np.where(valid[i], H[i], np.nan)
+        for name, band in bands.items():
+            db = ratio_db(F, Gi, Hi, band)
+            want = {"rms_ratio": rms_ratio(F, Gi, Hi, band), "ratio_db_max": db.max,
+                    "ratio_db_min": db.min, "ratio_db_span": db.span,
+                    "peak_ratio": peak_ratio(F, Gi, Hi, band), "npr": npr(F, Gi, Hi, band)}
+            for key, value in want.items():
+                assert got[f"{key}:{name}"][i] == pytest.approx(float(value), rel=1e-12), (
+                    i, name, key)

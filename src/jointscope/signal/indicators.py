@@ -54,16 +54,6 @@ def band_mask(f: np.ndarray, band: Band | None) -> np.ndarray:
     return mask
 
 
-def apply_valid(G: np.ndarray, H: np.ndarray, valid: np.ndarray | None):
-    """G and H with the lines outside ``valid`` set to NaN (the indicators skip NaN)."""
-    G = np.asarray(G, dtype=complex)
-    H = np.asarray(H, dtype=complex)
-    if valid is None:
-        return G, H
-    valid = np.broadcast_to(valid, G.shape)
-    return np.where(valid, G, np.nan), np.where(valid, H, np.nan)
-
-
 def _ratio(G: np.ndarray, H: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.abs(np.asarray(H) / np.asarray(G))
@@ -253,19 +243,36 @@ def compute_indicators(
     H = np.asarray(H)
     if G.shape != H.shape:
         raise SignalError(f"G and H must have the same shape, got {G.shape} and {H.shape}")
-    G, H = apply_valid(G, H, valid)
-    # Per-line quantities once; each band then only reduces its slice of them. The work
-    # form differs by a real factor per line, so NPR needs no complex conversion.
-    mag_g, mag_h = np.abs(G), np.abs(H)
+    # Per-line quantities once, as real arrays; each band then reduces a *view* of them (a
+    # band is a contiguous run of lines). Invalid lines are NaN in the magnitudes and the
+    # ratio, and 0 (with a count of 0) in the summed quantities, so that the reductions need
+    # no nan-functions: np.fmax/np.fmin skip NaN, sums over zeros change nothing.
+    # The work form differs by a real factor per line, so NPR needs no complex conversion.
+    power_g = np.square(G.real) + np.square(G.imag)
+    d = G - H
+    diff2 = np.square(d.real) + np.square(d.imag)
+    mag_g = np.sqrt(power_g)
+    mag_h = np.abs(H)
     w = _work_weights(f, form, work_form)
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = _finite(mag_h / mag_g)
+        ratio = mag_h / mag_g
+    ok = np.isfinite(ratio) & (ratio > 0)  # 20·log10 needs ratio > 0; rms skips G = 0 too
+    if valid is not None:
+        valid = np.broadcast_to(valid, G.shape)
+        ok &= valid
+        mag_g = np.where(valid, mag_g, np.nan)
+        mag_h = np.where(valid, mag_h, np.nan)
+    used = np.isfinite(diff2) & np.isfinite(power_g)
+    if valid is not None:
+        used &= valid
     lines = {
-        "ratio": ratio,
+        "ratio": np.where(ok, ratio, np.nan),
+        "r2": np.where(ok, np.square(ratio - 1.0), 0.0),
+        "n_ratio": ok.astype(float),
         "mag_g": mag_g,
         "mag_h": mag_h,
-        "diff2": w * np.abs(G - H) ** 2,
-        "power": w * mag_g**2,
+        "diff2": np.where(used, w * diff2, 0.0),
+        "power": np.where(used, w * power_g, 0.0),
     }
     out: dict[str, np.ndarray] = {}
     with warnings.catch_warnings():
@@ -278,23 +285,36 @@ def compute_indicators(
     return out
 
 
+def _band_slice(f: np.ndarray, band: Band | None) -> slice:
+    lines = np.flatnonzero(band_mask(f, band))
+    return slice(int(lines[0]), int(lines[-1]) + 1)  # contiguous: f is ascending
+
+
 def _band_indicators(f, lines, name, band, out) -> None:
     """Add every indicator of one band to ``out``."""
-    m = band_mask(f, band)
+    m = _band_slice(f, band)
     ratio = lines["ratio"][..., m]
-    db = _db_of_ratio(ratio)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rms = np.sqrt(lines["r2"][..., m].sum(axis=-1) / lines["n_ratio"][..., m].sum(axis=-1))
+        # log10 is monotone: the extremes of the ratio give the extremes in dB.
+        db_max = 20.0 * np.log10(np.fmax.reduce(ratio, axis=-1))
+        db_min = 20.0 * np.log10(np.fmin.reduce(ratio, axis=-1))
+        peak = (np.fmax.reduce(lines["mag_h"][..., m], axis=-1)
+                / np.fmax.reduce(lines["mag_g"][..., m], axis=-1))
+        npr_value = (lines["diff2"][..., m].sum(axis=-1)
+                     / (4.0 * lines["power"][..., m].sum(axis=-1)))
     region = half_power_band(f, lines["mag_g"], band)
     # G's and H's peaks over the same region, in one call.
     both = shape_moments(f, np.stack([lines["mag_g"], lines["mag_h"]]), region=region)
     sg = ShapeMoments(both.skewness[0], both.kurtosis[0])
     sh = ShapeMoments(both.skewness[1], both.kurtosis[1])
     values = {
-        "rms_ratio": _rms_of_ratio(ratio),
-        "ratio_db_max": db.max,
-        "ratio_db_min": db.min,
-        "ratio_db_span": db.span,
-        "peak_ratio": _peak_of_mags(lines["mag_g"][..., m], lines["mag_h"][..., m]),
-        "npr": _npr_of(lines["diff2"][..., m], lines["power"][..., m]),
+        "rms_ratio": rms,
+        "ratio_db_max": db_max,
+        "ratio_db_min": db_min,
+        "ratio_db_span": db_max - db_min,
+        "peak_ratio": peak,
+        "npr": npr_value,
         "skewness_g": sg.skewness,
         "kurtosis_g": sg.kurtosis,
         "skewness_h": sh.skewness,
