@@ -684,22 +684,33 @@ def history(
     db: DbOption = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
 ) -> None:
-    """One indicator at one sensor over the robot's tests.
+    """One indicator at one sensor over the robot's tests, with its z-score against each
+    test's baseline and the trend of |z| towards the alert and alarm limits.
 
       jointscope history twin-1 --sensor C --indicator rms_ratio:0-30
 
       jointscope history twin-1 --sensor A --indicator npr:full --json
     """
-    rows = _store(db).history(robot, sensor, indicator)
+    store = _store(db)
+    rows = store.indicator_history(robot, sensor, indicator)
+    tr = store.indicator_trend(robot, sensor, indicator)
     if json_out:
         out.print_json(json.dumps({"robot": robot, "sensor": sensor, "indicator": indicator,
-                                   "tests": [{"test": t, "value": v} for t, v in rows]}))
+                                   "tests": rows, "trend": tr}))
         return
     table = Table(title=f"{robot} · {sensor} · {indicator}", title_justify="left")
-    table.add_column("test", justify="right")
-    table.add_column("value", justify="right")
-    for t, v in rows:
-        table.add_row(str(t), "—" if v is None else f"{v:.4f}")
+    for col in ("test", "recorded", "excited", "value", "z"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(str(r["test"]), r["recorded_at"][:16].replace("T", " "),
+                      r["excited_joint"], "—" if r["value"] is None else f"{r['value']:.4f}",
+                      "—" if r["z"] is None else f"{r['z']:+.1f}")
+    if tr is not None:
+        days = tr["to_alarm_days"]
+        table.caption = (f"|z| trend over the last {min(tr['tests'], 5)} tests of this "
+                         f"configuration: {tr['slope_per_day']:+.3f}/day; alarm "
+                         + ("reached" if days == 0 else "not approached" if days is None
+                            else f"in {days:.0f} days"))
     out.print(table)
 
 

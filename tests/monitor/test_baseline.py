@@ -53,3 +53,21 @@ def test_baseline_needs_two_tests():
     rng = np.random.default_rng(2)
     with pytest.raises(ValueError, match="two"):
         build_baseline(SENSORS, NAMES, *draw(rng, 1))
+
+
+def test_relative_indicators_are_zero_for_the_baseline_mismatch_and_see_a_change():
+    from jointscope.monitor.baseline import build_baseline, relative_indicators
+
+    f = np.arange(0, 60, 0.25)
+    rng = np.random.default_rng(3)
+    G = np.exp(1j * f / 7)[None, None] * (1 + 0.01 * rng.standard_normal((5, 2, f.size)))
+    H = G * 1.3  # the healthy robot's own mismatch: |H/G| = 1.3 everywhere
+    base = build_baseline(["A", "B"], ["x"], np.ones((5, 2, 1)), G, H, np.ones(G.shape))
+    bands = {"full": (0.0, 60.0), "10-20": (10.0, 20.0)}
+    same = relative_indicators(f, G[0], H[0], base, bands)
+    assert np.all(np.abs(same["rel_rms_ratio:full"]) < 0.02)
+    assert np.all(np.abs(same["rel_ratio_db_span:10-20"]) < 0.3)
+    changed = H[0] * np.where((f > 12) & (f < 14), 2.0, 1.0)  # doubled mismatch at 12-14 Hz
+    rel = relative_indicators(f, G[0], changed, base, bands)
+    assert np.all(rel["rel_ratio_db_max:10-20"] == pytest.approx(20 * np.log10(2), abs=0.2))
+    assert np.all(rel["rel_rms_ratio:10-20"] > 0.3)

@@ -160,3 +160,20 @@ def test_configuration_without_baseline_is_refused_once_a_baseline_exists(store,
     assert count_tests(store) == before
     ingest_file(store, "twin-1", elbow, new_config=True)
     assert count_tests(store)[0] == before[0] + 1
+
+
+def test_assessment_history_z_scores_and_relative_indicators(store, recordings):
+    ids = [ingest_file(store, "twin-1", p) for p in recordings]
+    store.set_baseline("twin-1", ids[:2])
+    a = store.assess(ids[2])
+    assert store.assessment(ids[2]).to_dict() == a.to_dict()  # stored as returned
+    assert store.assessments("twin-1")[-1].test == ids[2]
+    assert set(a.relative) >= {"rel_rms_ratio:full", "rel_ratio_db_span:10-20"}
+    assert all(len(v) == len(a.sensors) for v in a.relative.values())
+    hist = store.indicator_history("twin-1", "C", "rms_ratio:0-30")
+    assert [h["test"] for h in hist] == ids
+    assert all(h["z"] is not None and np.isfinite(h["z"]) for h in hist)
+    assert store.history("twin-1", "C", "rms_ratio:0-30") == [(h["test"], h["value"])
+                                                              for h in hist]
+    tr = store.indicator_trend("twin-1", "C", "rms_ratio:0-30")
+    assert tr is not None and tr["tests"] == 3

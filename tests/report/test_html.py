@@ -101,6 +101,7 @@ def test_test_report_has_every_section_and_embedded_figures(demo_db):
     assert len(c.images) == 4 * 4 + 2
     assert f"level-{rows[-1]['level']}" in text
     assert "Ratio between HTF and FRF per sensor" in text
+    assert "Relative to the baseline" in text and "looks like" in text
     for key in ("RMS ratio (full band)", "RMS ratio (0–30 Hz)", "span 10–20 Hz [dB]"):
         assert key in text
 

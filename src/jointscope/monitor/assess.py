@@ -250,6 +250,9 @@ class Assessment:
     limits: Limits = Limits()
     warnings: tuple[str, ...] = ()
     session: dict = field(default_factory=dict)  # visit: tests, score, diagnosis
+    #: Baseline-relative indicators per sensor: ``rel_rms_ratio:<band>`` etc. of
+    #: (H/G)/(H₀/G₀) (DESIGN.md), one value per sensor (None where undefined).
+    relative: dict = field(default_factory=dict)
 
     @property
     def diagnosis(self) -> dict | None:
@@ -288,6 +291,7 @@ class Assessment:
             "limits": {k: getattr(self.limits, k) for k in (
                 "alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump")},
             "warnings": list(self.warnings), "session": self.session,
+            "relative": self.relative,
             "fault_kind": self.fault_kind,
         }
 
@@ -309,6 +313,7 @@ class Assessment:
             worst_indicator=tuple(d["worst_indicator"]), jumps=dict(d["jumps"]),
             trend=d.get("trend"), limits=Limits(**d.get("limits", {})),
             warnings=tuple(d.get("warnings", ())), session=d.get("session") or {},
+            relative=d.get("relative") or {},
         )
 
     @property

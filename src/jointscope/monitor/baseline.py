@@ -214,3 +214,44 @@ def score_test(
     s_ind = np.take_along_axis(z, worst[:, None], axis=-1)[:, 0]
     names = tuple(baseline.indicator_names[i] for i in worst)
     return Scores(frf=s_frf, htf=s_htf, indicators=s_ind, worst_indicator=names)
+
+
+def relative_indicators(
+    f: np.ndarray,
+    frf: np.ndarray,
+    htf: np.ndarray,
+    baseline: Baseline,
+    bands: dict[str, tuple[float, float]],
+) -> dict[str, np.ndarray]:
+    """DESIGN.md's baseline-relative indicators: rms_ratio and ratio_db of
+    (H/G)/(H₀/G₀) per band, where H₀/G₀ is the baseline's mean |H/G| (geometric mean over
+    its tests). 0 and 0 dB for a test that mismatches exactly as the healthy robot did.
+
+    Parameters
+    ----------
+    f : ndarray, shape (n_freq,)
+    frf, htf : ndarray, shape (n_sensors, n_freq), complex
+    bands : dict of name to (low, high) [Hz]
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n_sensors,)
+        Keys ``rel_rms_ratio:<band>``, ``rel_ratio_db_max:<band>``, ``rel_ratio_db_min:…``,
+        ``rel_ratio_db_span:…``; NaN where a band has no usable line.
+    """
+    from jointscope.signal import ratio_db, rms_ratio
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.abs(np.asarray(htf) / np.asarray(frf)) / np.exp(baseline.log_ratio_mean)
+    rel = np.where(np.isfinite(rel), rel, np.nan)
+    one = np.ones_like(rel)
+    out: dict[str, np.ndarray] = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN band gives NaN
+        for name, band in bands.items():
+            out[f"rel_rms_ratio:{name}"] = rms_ratio(f, one, rel, band)
+            db = ratio_db(f, one, rel, band)
+            out[f"rel_ratio_db_max:{name}"] = db.max
+            out[f"rel_ratio_db_min:{name}"] = db.min
+            out[f"rel_ratio_db_span:{name}"] = db.span
+    return out

@@ -30,7 +30,12 @@ from sqlalchemy.orm import Session
 from jointscope.analysis import TestResult
 from jointscope.errors import StoreError
 from jointscope.monitor.assess import LEVEL_TEXT, Assessment, Limits, level, locate, trend
-from jointscope.monitor.baseline import Baseline, build_baseline, score_test
+from jointscope.monitor.baseline import (
+    Baseline,
+    build_baseline,
+    relative_indicators,
+    score_test,
+)
 from jointscope.monitor.schema import (
     AssessmentRow,
     BaselineRow,
@@ -43,6 +48,7 @@ from jointscope.monitor.schema import (
     TestRow,
 )
 from jointscope.monitor.signatures import builtin_library, change_features
+from jointscope.plan import TestPlan
 from jointscope.robot import RobotSpec
 
 DEFAULT_URL = "sqlite:///jointscope.db"
@@ -272,21 +278,69 @@ class Store:
 
     def history(self, robot_id: str, sensor: str, indicator: str) -> list[tuple[int, float | None]]:
         """(test id, value) of one indicator at one sensor, in recording order."""
+        return [(r["test"], r["value"]) for r in self.indicator_history(robot_id, sensor,
+                                                                         indicator)]
+
+    def indicator_history(self, robot_id: str, sensor: str, indicator: str) -> list[dict]:
+        """One indicator at one sensor over the robot's tests, in recording order: per test
+        its id, time, excited joint, value and — where its configuration has a baseline —
+        the robust z-score (value − baseline median) / baseline σ."""
         spec = self.robot(robot_id)
         spec.sensor(sensor)
         with Session(self.engine) as s:
             rows = s.execute(
-                select(TestRow.id, IndicatorRow.value)
+                select(TestRow.id, TestRow.recorded_at, TestRow.excited_joint,
+                       TestRow.config_key, IndicatorRow.value)
                 .join(IndicatorRow, IndicatorRow.test_id == TestRow.id)
                 .join(SensorRow, SensorRow.id == IndicatorRow.sensor_id)
                 .where(TestRow.robot_id == robot_id, SensorRow.name == sensor,
                        IndicatorRow.name == indicator)
                 .order_by(TestRow.recorded_at, TestRow.id)
             ).all()
-        if not rows and self.tests(robot_id):
-            raise StoreError(f"no indicator {indicator!r} stored; keys look like "
-                             "'rms_ratio:0-30'")
-        return [(r[0], r[1]) for r in rows]
+            if not rows and self.tests(robot_id):
+                raise StoreError(f"no indicator {indicator!r} stored; keys look like "
+                                 "'rms_ratio:0-30'")
+            reference: dict[str, tuple[float, float] | None] = {}
+            for key in {r[3] for r in rows}:
+                found = self._baseline(s, robot_id, key)
+                reference[key] = None
+                if found is not None:
+                    b = found[1]
+                    if sensor in b.sensors and indicator in b.indicator_names:
+                        i, k = b.sensors.index(sensor), b.indicator_names.index(indicator)
+                        reference[key] = (float(b.centre[i, k]), float(b.spread[i, k]))
+        out = []
+        for test_id, when, excited, key, value in rows:
+            ref = reference[key]
+            z = None
+            if ref is not None and value is not None and np.isfinite(ref[1]) and ref[1] > 0:
+                z = (value - ref[0]) / ref[1]
+            out.append({"test": test_id, "recorded_at": _aware(when).isoformat(),
+                        "excited_joint": excited, "config": key, "value": value, "z": z})
+        return out
+
+    def indicator_trend(self, robot_id: str, sensor: str, indicator: str,
+                        limits: Limits | None = None) -> dict | None:
+        """Theil–Sen trend of an indicator's z-score over the recent tests of the latest
+        test's configuration, with the projected days until |z| reaches the alert and the
+        alarm limits (None with fewer than three scored tests)."""
+        limits = limits or Limits()
+        history = [h for h in self.indicator_history(robot_id, sensor, indicator)
+                   if h["z"] is not None]
+        if not history:
+            return None
+        key = history[-1]["config"]
+        mine = [h for h in history if h["config"] == key]
+        t0 = datetime.fromisoformat(mine[-1]["recorded_at"])
+        days = [(datetime.fromisoformat(h["recorded_at"]) - t0).total_seconds() / 86400
+                for h in mine]
+        # Friction can push an indicator either way: trend the distance from the centre.
+        tr = trend(days, [abs(h["z"]) for h in mine], limits)
+        if tr is None:
+            return None
+        return {"config": key, "tests": len(mine), "slope_per_day": tr.slope,
+                "to_alert_days": _finite(tr.to_alert), "to_alarm_days": _finite(tr.to_alarm),
+                "to_alarm_range_days": [_finite(v) for v in tr.to_alarm_range]}
 
     def spectra(self, test_id: int, sensor: str) -> dict[str, np.ndarray]:
         """f, frf, htf, coherence of one sensor in one test, exactly as stored."""
@@ -392,6 +446,10 @@ class Store:
             links = [spec.sensor(n).link for n in base.sensors]
             where = locate(spec.joint_names, links, sc.htf, limits)
             session = self._session(s, test, base, frf, coh, score, spec)
+            f = self._test_f(s, test_id)
+            bands = TestPlan.from_dict(json.loads(test.plan)).resolved_bands(float(f[-1]))
+            relative = {k: [_finite(v) for v in values] for k, values in
+                        relative_indicators(f, frf, htf, base, bands).items()}
             # Trend over this configuration's assessed tests, in days.
             history = s.execute(
                 select(TestRow.recorded_at, AssessmentRow.score)
@@ -428,7 +486,8 @@ class Store:
                     "slope_per_day": tr.slope, "to_alert_days": _finite(tr.to_alert),
                     "to_alarm_days": _finite(tr.to_alarm),
                     "to_alarm_range_days": [_finite(v) for v in tr.to_alarm_range]},
-                limits=limits, warnings=tuple(json.loads(test.warnings)), session=session)
+                limits=limits, warnings=tuple(json.loads(test.warnings)), session=session,
+                relative=relative)
             old = s.scalars(select(AssessmentRow).where(AssessmentRow.test_id == test_id)).first()
             if old is not None:
                 s.delete(old)

@@ -207,7 +207,21 @@ def test_report(store: Store, test_id: int) -> str:
             per_sensor, caption="Ratio between HTF and FRF per sensor "
                                 "(laid out like thesis Tables 4.5–4.9)"),
         all_indicators=_all_indicators(per_sensor), sensors=sensors,
-        plan_table=_plan_table(info["plan"]))
+        relative_table=_relative_table(a), plan_table=_plan_table(info["plan"]))
+
+
+def _relative_table(a: Assessment | None) -> dict[str, Any] | None:
+    """The baseline-relative indicators, (H/G)/(H₀/G₀), a row per sensor."""
+    if a is None or not a.relative:
+        return None
+    keys = [k for k in a.relative if k.startswith(("rel_rms_ratio:", "rel_ratio_db_span:"))]
+    per_sensor = {s: {k: a.relative[k][i] for k in keys} for i, s in enumerate(a.sensors)}
+    titles = [(k, k.replace("rel_rms_ratio:", "RMS ratio ").replace(
+        "rel_ratio_db_span:", "span [dB] ") + (" Hz" if k[-1].isdigit() else " band"))
+        for k in keys]
+    return indicator_table(per_sensor, keys=titles,
+                           caption="Relative to the baseline: the same indicators of "
+                                   "(H/G)/(H₀/G₀) — 0 and 0 dB mean unchanged")
 
 
 def _test_info_rows(info: Mapping[str, Any], spec, baseline_ids: Sequence[int]):
@@ -294,7 +308,7 @@ def file_report(result: TestResult, source: str) -> str:
                        per_sensor, caption="Ratio between HTF and FRF per sensor "
                                            "(laid out like thesis Tables 4.5–4.9)"),
                    all_indicators=_all_indicators(per_sensor), sensors=sensors,
-                   plan_table=_plan_table(result.plan.to_dict()))
+                   relative_table=None, plan_table=_plan_table(result.plan.to_dict()))
 
 
 def result_html(result: TestResult) -> str:
