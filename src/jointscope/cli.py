@@ -30,7 +30,9 @@ app = typer.Typer(
         "  jointscope analyze test.h5 --json\n\n"
         "  jointscope analyze arm.dat --sample-rate 125 --set frf.nperseg=256\n\n"
         "  jointscope simulate examples/healthy.toml -o test.h5 --repeat 5\n\n"
-        "  jointscope ingest week*.h5 --robot twin-1 && jointscope status"
+        "  jointscope ingest week*.h5 --robot twin-1 && jointscope status\n\n"
+        "  jointscope report --robot twin-1 -o twin-1.html\n\n"
+        "  jointscope bench detection"
     ),
     no_args_is_help=True,
     add_completion=False,
