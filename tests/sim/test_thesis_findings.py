@@ -36,3 +36,55 @@ def test_elbow_friction_raises_c_and_leaves_a_at_its_baseline(table):
         # A: within 15 % of its baseline in both bands (−11 %, −8 %).
         for key in ("rms_ratio:full", "rms_ratio:0-30"):
             assert table[(level, "A", key)] == pytest.approx(table[(0.0, "A", key)], rel=0.15)
+
+
+@pytest.fixture(scope="module")
+def relative_table():
+    """Baseline-relative rms_ratio of (H/G)/(H0/G0) on the thesis rig (1 % scatter and
+    jitter), baseline of seeds 101-105, means over seeds 1-3, per (fault, level)."""
+    from jointscope.monitor.baseline import build_baseline, relative_indicators
+
+    rig = Scenario.from_toml(RIG).with_overrides(
+        {"faults.elbow_friction": 0.0, "nuisance.parameter_scatter": 0.01,
+         "nuisance.amplitude_jitter": 0.01})
+
+    def arrays(scenario):
+        r = analyze(scenario.simulate())
+        chs = [r.channels[n] for n in "ABCD"]
+        return (r.f, np.stack([c.frf.values for c in chs]), np.stack([c.htf for c in chs]),
+                np.stack([c.frf.coherence for c in chs]), r.bands)
+
+    healthy = [arrays(rig.with_overrides({"seed": 100 + i})) for i in range(1, 6)]
+    base = build_baseline(list("ABCD"), ["none"], np.ones((5, 4, 1)),
+                          *(np.stack([h[k] for h in healthy]) for k in (1, 2, 3)))
+    out = {}
+    for fault, levels in (("shoulder_friction", (0.0, 1.0, 2.0, 4.0)),
+                          ("elbow_friction", (0.4, 1.0))):
+        for level in levels:
+            rel = []
+            for seed in (1, 2, 3):
+                f, G, H, _, bands = arrays(rig.with_overrides({"seed": seed,
+                                                               f"faults.{fault}": level}))
+                rel.append(relative_indicators(f, G, H, base, bands))
+            out[(fault, level)] = {k: np.mean([r[k] for r in rel], axis=0)
+                                   for k in ("rel_rms_ratio:0-30", "rel_rms_ratio:full")}
+    return out
+
+
+def test_shoulder_friction_changes_a_most_and_grows_with_level(relative_table):
+    """§4.6 in the baseline-relative form: at the low and moderate levels A (nearest the
+    shoulder) changes about twice as much as C (0.139 vs 0.069, 0.245 vs 0.141); A grows
+    with the level. At the high level (4 N·m, the shoulder sticks 18 % of the time) C has
+    caught up (0.451 both) — the part of the finding that does not reproduce."""
+    a = [relative_table[("shoulder_friction", lv)]["rel_rms_ratio:0-30"][0]
+         for lv in (0.0, 1.0, 2.0, 4.0)]
+    assert a == sorted(a) and a[-1] > 4 * a[0]
+    for level in (1.0, 2.0):
+        row = relative_table[("shoulder_friction", level)]["rel_rms_ratio:0-30"]
+        assert row[0] > 1.5 * row[2]
+
+
+def test_elbow_friction_changes_c_far_more_than_a(relative_table):
+    for level in (0.4, 1.0):
+        row = relative_table[("elbow_friction", level)]["rel_rms_ratio:full"]
+        assert row[2] > 4 * row[0]  # C 0.62 / 0.84 against A 0.12 / 0.14
