@@ -177,3 +177,29 @@ def test_assessment_history_z_scores_and_relative_indicators(store, recordings):
                                                               for h in hist]
     tr = store.indicator_trend("twin-1", "C", "rms_ratio:0-30")
     assert tr is not None and tr["tests"] == 3
+
+
+def test_assessments_stored_by_an_earlier_version_still_read(store, recordings):
+    """Session-1 assessments kept a smaller detail; they read, with the rest filled in."""
+    import json
+
+    from sqlalchemy import update
+    from sqlalchemy.orm import Session
+
+    from jointscope.monitor.schema import AssessmentRow
+
+    ids = [ingest_file(store, "twin-1", p) for p in recordings[:2]]
+    store.set_baseline("twin-1", ids)
+    a = store.assess(ids[1])
+    old = {k: a.to_dict()[k] for k in ("sensors", "frf_score", "htf_score", "indicator_score",
+                                       "worst_indicator", "jumps", "trend")}
+    with Session(store.engine) as s, s.begin():
+        s.execute(update(AssessmentRow).where(AssessmentRow.test_id == ids[1])
+                  .values(detail=json.dumps(old)))
+    again = store.assessment(ids[1])
+    assert (again.level, again.score, again.sensors) == (a.level, a.score, a.sensors)
+    assert again.joints == ("shoulder", "elbow") and again.sensor_links == a.sensor_links
+    assert again.session == {} and again.diagnosis is None
+    from jointscope.report import html
+
+    assert "<!DOCTYPE html>" in html.test_report(store, ids[1])

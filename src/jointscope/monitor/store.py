@@ -545,22 +545,46 @@ class Store:
     def assessment(self, test_id: int) -> Assessment | None:
         """The stored assessment of a test (None if it has none)."""
         with Session(self.engine) as s:
-            if s.get(TestRow, test_id) is None:
+            test = s.get(TestRow, test_id)
+            if test is None:
                 raise StoreError(f"no test {test_id}")
             row = s.scalars(select(AssessmentRow).where(
                 AssessmentRow.test_id == test_id)).first()
-            return None if row is None else Assessment.from_dict(json.loads(row.detail))
+            return None if row is None else self._assessment_of(s, test, row)
 
     def assessments(self, robot_id: str, config: str | None = None) -> list[Assessment]:
         """The robot's assessed tests in recording order (optionally of one configuration)."""
         self.robot(robot_id)
-        q = (select(AssessmentRow.detail).join(TestRow, TestRow.id == AssessmentRow.test_id)
+        q = (select(TestRow, AssessmentRow).join(AssessmentRow,
+                                                 AssessmentRow.test_id == TestRow.id)
              .where(TestRow.robot_id == robot_id))
         if config is not None:
             q = q.where(TestRow.config_key == config)
         with Session(self.engine) as s:
-            return [Assessment.from_dict(json.loads(d))
-                    for d in s.scalars(q.order_by(TestRow.recorded_at, TestRow.id))]
+            return [self._assessment_of(s, t, a)
+                    for t, a in s.execute(q.order_by(TestRow.recorded_at, TestRow.id))]
+
+    def _assessment_of(self, s: Session, test: TestRow, row: AssessmentRow) -> Assessment:
+        """An Assessment from its row. Assessments stored by earlier versions hold fewer
+        details; what they lack is taken from the row, the test and the robot's spec."""
+        detail = json.loads(row.detail) if row.detail else {}
+        if "joints" not in detail or "sensor_links" not in detail:
+            spec = RobotSpec.from_dict(json.loads(s.get(RobotRow, test.robot_id).spec))
+            sensors = detail.get("sensors") or [x.name for x in spec.sensors_in_chain_order()]
+            n = len(sensors)
+            detail = {"sensors": sensors, "joints": spec.joint_names,
+                      "sensor_links": [spec.sensor(x).link for x in sensors],
+                      "sensor_positions": [spec.sensor(x).position for x in sensors],
+                      "frf_score": [None] * n, "htf_score": [None] * n,
+                      "indicator_score": [None] * n, "worst_indicator": [""] * n,
+                      "jumps": {}, **detail}
+        detail = {"test": test.id, "robot": test.robot_id,
+                  "excited_joint": test.excited_joint,
+                  "recorded_at": _aware(test.recorded_at).isoformat(), "level": row.level,
+                  "score": row.score, "located_joint": row.located_joint,
+                  "confidence": row.confidence, "worst_sensor": row.worst_sensor,
+                  "to_alarm_days": row.to_alarm_days, **detail}
+        return Assessment.from_dict(detail)
 
     def test_info(self, test_id: int) -> dict:
         """A stored test's record: robot, time, configuration, plan, metadata, warnings."""
