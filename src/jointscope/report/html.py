@@ -156,15 +156,18 @@ def _trend_figure(render: _Figures, history: Sequence[Assessment], title: str) -
         [datetime.fromisoformat(a.recorded_at) for a in history], [a.score for a in history],
         alert=last.limits.alert, alarm=last.limits.alarm, emergency=last.limits.emergency,
         levels=[a.level for a in history], trend=last.trend, title=title)
-    return render(fig, "Combined change score of each test against the alert and alarm "
-                       "limits; the dotted line projects the robust trend to the alarm limit.")
+    return render(fig, "Change score of each test (RMS over the sensors of the FRF score, "
+                       "in baseline σ) against the alert and alarm limits; the dotted line "
+                       "projects the robust (Theil–Sen) trend to the alarm limit.")
 
 
 def _chain_figure(render: _Figures, a: Assessment) -> dict:
+    how = ("located from the visit's change signature" if a.diagnosis is not None
+           else "located by the chain rule (most distal significant H/G rise)")
     return render(a.plot(), "The chain from the base: each sensor coloured by its change score "
-                            "(green below alert, amber, orange, red beyond emergency); the "
-                            "located joint is ringed; each joint shows the rise of the H/G "
-                            "score across it.")
+                            "(the larger of its FRF and H/G scores; green below alert, amber, "
+                            f"orange, red beyond emergency); the joint {how} is ringed; each "
+                            "joint shows the rise of the H/G score across it.")
 
 
 def test_report(store: Store, test_id: int) -> str:
