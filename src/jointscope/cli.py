@@ -804,6 +804,8 @@ def bench_detection(
                                           "visits each (about 15 s; what CI runs).")] = False,
     robots: Annotated[int | None, typer.Option("--robots", min=2, help="Robots in the fleet "
                                                "(default 12).")] = None,
+    posture: Annotated[float, typer.Option("--posture", help="Elbow angle [deg] of every "
+                                           "test (the signatures are made at 0).")] = 0.0,
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Write the metrics as "
                                                 "JSON to this file.")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
@@ -828,6 +830,8 @@ def bench_detection(
     suite = Suite.reduced() if reduced else Suite()
     if robots is not None:
         suite = dataclasses.replace(suite, n_robots=robots)
+    if posture:
+        suite = dataclasses.replace(suite, posture=posture)
     start = time.perf_counter()
     with _progress(hidden=json_out) as progress:
         task = progress.add_task("simulating, ingesting, assessing", total=suite.n_tests)

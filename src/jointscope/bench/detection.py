@@ -75,6 +75,7 @@ class Suite:
     test_scatter: float = 0.01  # relative σ between tests of one robot
     amplitude_jitter: float = 0.01
     sensor_noise: float = 2e-3  # [V]
+    posture: float = 0.0  # elbow angle [deg] of every test
     seed: int = 20261214
     severities: Mapping[str, Mapping[str, float]] = field(
         default_factory=lambda: SEVERITY_SHARES)
@@ -138,7 +139,7 @@ def _scenario(suite: Suite, case: Case, params: ArmParams) -> Scenario:
                  nuisance=Nuisance(parameter_scatter=suite.test_scatter,
                                    sensor_noise=suite.sensor_noise,
                                    amplitude_jitter=suite.amplitude_jitter))
-    s = s.with_overrides({"test.excited": case.excited})
+    s = s.with_overrides({"test.excited": case.excited, "test.posture": suite.posture})
     if case.fault != "healthy":
         s = s.with_overrides({f"faults.{case.fault}": case.value})
     return s
