@@ -81,7 +81,7 @@ def test_shoulder_friction_changes_a_most_and_grows_with_level(relative_table):
     assert a == sorted(a) and a[-1] > 4 * a[0]
     for level in (1.0, 2.0):
         row = relative_table[("shoulder_friction", level)]["rel_rms_ratio:0-30"]
-        assert row[0] > 1.5 * row[2]
+        assert row[0] > 1.5 * row[2]  # partly A's higher healthy floor (validation.md)
 
 
 def test_elbow_friction_changes_c_far_more_than_a(relative_table):
