@@ -23,6 +23,7 @@ import io as _io
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
@@ -195,8 +196,9 @@ def build_library(model: str, sensors: Sequence[str], excitations: Sequence[str]
                             n_sessions=min(len(v) for v in classes.values()))
 
 
+@lru_cache(maxsize=8)
 def builtin_library(model: str) -> SignatureLibrary | None:
-    """The shipped library of a robot model, or None."""
+    """The shipped library of a robot model, or None (read once per process)."""
     name = f"{model}.npz"
     try:
         data = resources.files("jointscope.monitor").joinpath("data", name).read_bytes()
