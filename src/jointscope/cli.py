@@ -749,7 +749,8 @@ def report(
     For a stored test: its condition level, located joint, time to alarm, warnings, the
     chain coloured by change, the score trend, indicator tables laid out like the thesis's
     Tables 4.5-4.9, and per sensor the FRF/HTF, |H/G|, baseline and Nyquist figures. For a
-    file: the same analysis without a baseline. For --robot: every configuration's latest
+    recording file: the same analysis without a baseline; for a file of FRFs (UFF 58 from a
+    shaker test suite): their Hilbert-transform check. For --robot: every configuration's latest
     condition, trend with limits and projection, and history. Examples:
 
       jointscope report 42 -o test42.html
@@ -774,10 +775,11 @@ def report(
         from jointscope.signal.frf import FRF
 
         obj = _read_input(Path(target), sample_rate, roles, mapping_file)
-        if isinstance(obj, FRF):
-            raise ConfigError(f"{target} holds FRFs, not a recording; 'jointscope analyze "
-                              f"{target}' checks them")
-        text = html.file_report(run(obj, _load_plan(plan_file, overrides)), Path(target).name)
+        plan = _load_plan(plan_file, overrides)
+        if isinstance(obj, FRF):  # FRFs from other software: the Hilbert check alone
+            text = html.frf_report(obj, plan, Path(target).name)
+        else:
+            text = html.file_report(run(obj, plan), Path(target).name)
         what = target
     elif target.isdigit():
         with _store(db) as store:

@@ -220,3 +220,25 @@ def test_report_in_headless_chromium_shows_its_figures(demo_db, tmp_path):
         assert box.size and ink > 0.02 and colour > 0.002, (top, ink, colour)
         checked += 1
     assert checked >= 8
+
+
+def test_report_of_frfs_from_other_software(tmp_path):
+    """A UFF file of FRFs (no time data) gets the Hilbert-check report: indicators and the
+    FRF/HTF, |H/G| and Nyquist figures of each FRF."""
+    from jointscope import io
+    from jointscope.models import coulomb_sdof_frf, sdof_frf
+    from jointscope.signal.frf import FRF
+
+    f = np.arange(0, 25.6 + 0.025, 0.05)
+    values = np.stack([sdof_frf(f, 10, 0.1),
+                       coulomb_sdof_frf(f, 10, 0.1, 1.0, 10.0, 2.0)])
+    path = tmp_path / "shaker.uff"
+    io.write(FRF(f, values, None, "inertance", "external"), path)
+    target = tmp_path / "frf.html"
+    res = CliRunner().invoke(app, ["report", str(path), "-o", str(target), "--set",
+                                   "bands={all=[1.0, 25.6]}"])
+    assert res.exit_code == 0, res.output
+    text = target.read_text()
+    c = check_html(text)
+    assert len(c.images) == 2 * 3 and "Hilbert-transform check" in text
+    assert "frf0" in text and "frf1" in text

@@ -314,6 +314,47 @@ def file_report(result: TestResult, source: str) -> str:
                    relative_table=None, plan_table=_plan_table(result.plan.to_dict()))
 
 
+def frf_report(frf, plan=None, source: str = "FRFs", names: Sequence[str] | None = None) -> str:
+    """The Hilbert-transform check of FRFs measured by other software (e.g. read from UFF):
+    per FRF the indicators and the FRF/HTF, |H/G| and Nyquist figures (no baseline).
+
+    Parameters
+    ----------
+    frf : FRF
+        ``values`` of shape (n_freq,) or (n_frf, n_freq).
+    plan : TestPlan, optional
+        Hilbert method and bands (default: the thesis's).
+    """
+    from jointscope.analysis import hilbert_check
+    from jointscope.plan import TestPlan
+
+    plan = plan or TestPlan()
+    batch = hilbert_check(frf, plan)
+    values = np.atleast_2d(frf.values)
+    htf = np.atleast_2d(batch.htf)
+    coh = None if frf.coherence is None else np.atleast_2d(frf.coherence)
+    names = list(names) if names else [f"frf{i}" for i in range(values.shape[0])]
+    per = {n: {k: float(np.atleast_1d(v)[i]) for k, v in batch.indicators.items()}
+           for i, n in enumerate(names)}
+    render = _Figures()
+    sensors = []
+    for i, name in enumerate(names):
+        spectra = {"f": frf.f, "frf": values[i], "htf": htf[i], "form": frf.form,
+                   "coherence": None if coh is None else coh[i]}
+        sensors.append({"name": name, "location": "", "figures": _sensor_figures(
+            render, name, spectra, per[name], batch.bands)})
+    info = [("source", source), ("FRFs", str(len(names))), ("form", frf.form),
+            ("lines", f"{frf.f.size} to {frf.f[-1]:g} Hz, df = {frf.f[1] - frf.f[0]:.4g} Hz"),
+            ("coherence", "given" if coh is not None else "not in the file")]
+    return _render("test.html.j2", title=f"{source} · Hilbert-transform check", assessment=None,
+                   info=info, warnings=[], chain_figure=None, trend_figure=None,
+                   indicator_table=indicator_table(
+                       per, caption="Ratio between HTF and FRF per FRF (laid out like "
+                                    "thesis Tables 4.5–4.9)", row_label="FRF"),
+                   all_indicators=_all_indicators(per), sensors=sensors, relative_table=None,
+                   plan_table=_plan_table(plan.to_dict()))
+
+
 def result_html(result: TestResult) -> str:
     """Notebook display of a TestResult: the indicator table and the warnings."""
     per_sensor = {n: ch.indicators for n, ch in result.channels.items()}
@@ -343,5 +384,5 @@ def write(html: str, path) -> int:
     return len(data)
 
 
-__all__ = ["assessment_html", "file_report", "indicator_table", "result_html",
+__all__ = ["assessment_html", "file_report", "frf_report", "indicator_table", "result_html",
            "robot_report", "test_report", "write"]
