@@ -591,7 +591,10 @@ def ingest(
                 done.append({"file": str(path), "test": test_id,
                              "level": None if assessment is None else assessment.level,
                              "located_joint": None if assessment is None
-                             else assessment.located_joint})
+                             else assessment.located_joint,
+                             "fault_kind": None if assessment is None
+                             else assessment.fault_kind,
+                             "score": None if assessment is None else assessment.score})
             except JointscopeError as exc:
                 failed.append({"file": str(path), "error": str(exc)})
             progress.advance(task)
@@ -601,6 +604,8 @@ def ingest(
         for d in done:
             lvl = "no baseline yet" if d["level"] is None else f"level {d['level']}"
             where = f", located at the {d['located_joint']}" if d["located_joint"] else ""
+            if d["fault_kind"]:
+                where += f" (looks like {d['fault_kind']})"
             out.print(f"{d['file']}: stored as test {d['test']} of {robot}: {lvl}{where}")
         for f in failed:
             err.print(f"error: {f['file']}: {f['error']}", markup=False, highlight=False)
