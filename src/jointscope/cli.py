@@ -813,6 +813,8 @@ def bench_detection(
                                                "(default 12).")] = None,
     posture: Annotated[float, typer.Option("--posture", help="Elbow angle [deg] of every "
                                            "test (the signatures are made at 0).")] = 0.0,
+    excited: Annotated[str, typer.Option("--excited", help="Excited joints of a visit, "
+                                         "comma-separated.")] = "shoulder,elbow",
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Write the metrics as "
                                                 "JSON to this file.")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
@@ -839,6 +841,10 @@ def bench_detection(
         suite = dataclasses.replace(suite, n_robots=robots)
     if posture:
         suite = dataclasses.replace(suite, posture=posture)
+    joints = tuple(j.strip() for j in excited.split(",") if j.strip())
+    if not joints or any(j not in ("shoulder", "elbow") for j in joints):
+        raise ConfigError(f"--excited takes shoulder and/or elbow, got {excited!r}")
+    suite = dataclasses.replace(suite, excitations=joints)
     start = time.perf_counter()
     with _progress(hidden=json_out) as progress:
         task = progress.add_task("simulating, ingesting, assessing", total=suite.n_tests)
@@ -880,6 +886,7 @@ def _print_detection(m: dict) -> None:
             table.add_row(short.get(fault, fault), sev, f"{e['auroc']:.3f}",
                           pct(e["detection"]), pct(e["localisation"]),
                           pct(e["classification"]),
+                          "—" if t is None else
                           f"{t['auroc']:.2f}, {pct(t['detection'])}, {pct(t['localisation'])}")
     out.print(table)
     out.print(f"healthy visits: {h['sessions']}, false alarms {pct(h['false_alarm_rate'])} "
@@ -887,8 +894,9 @@ def _print_detection(m: dict) -> None:
               f"{h['score_median']:.2f}, max {h['score_max']:.2f}")
     for fault, entry in m["faults"].items():
         sp = entry["spearman"]
+        thesis = sp["thesis_per_robot_mean"]
         out.print(f"{fault}: Spearman per robot {sp['per_robot_mean']:.2f} (thesis "
-                  f"{sp['thesis_per_robot_mean']:.2f}), pooled {sp['pooled']:.3f}")
+                  f"{'—' if thesis is None else f'{thesis:.2f}'}), pooled {sp['pooled']:.3f}")
     missed = [k for k, v in m["targets"]["checks"].items() if not v]
     out.print("targets: all met" if not missed else f"targets missed: {', '.join(missed)}")
 

@@ -355,6 +355,7 @@ def metrics(rows: Sequence[Mapping[str, Any]], alert: float = 3.0) -> dict[str, 
     healthy = [x for x in ss if x["fault"] == "healthy"]
     h_ours = np.array([x["score"] for x in healthy])
     h_thesis = np.array([x["thesis_score"] for x in healthy])
+    has_thesis = bool(np.isfinite(h_thesis).any())  # it needs the shoulder-excited test
     out: dict[str, Any] = {
         "alert": alert, "thesis_limit_sigma": THESIS_LIMIT_SIGMA,
         "healthy": {"sessions": len(healthy),
@@ -362,7 +363,7 @@ def metrics(rows: Sequence[Mapping[str, Any]], alert: float = 3.0) -> dict[str, 
                     "score_median": float(np.median(h_ours)) if healthy else None,
                     "score_max": float(h_ours.max()) if healthy else None,
                     "thesis_false_alarm_rate": float(np.mean(h_thesis >= THESIS_LIMIT_SIGMA))
-                    if healthy else None},
+                    if healthy and has_thesis else None},
         "faults": {},
     }
     first_healthy = {}
@@ -386,10 +387,11 @@ def metrics(rows: Sequence[Mapping[str, Any]], alert: float = 3.0) -> dict[str, 
                 else None,
                 "classification": float(np.mean([x["kind"] == FAULT_KIND[fault] for x in pos])),
                 "score_median": float(np.median(sc)),
-                "thesis": {"auroc": auroc(h_thesis, th),
-                           "detection": float(np.mean(th >= THESIS_LIMIT_SIGMA)),
-                           "localisation": float(np.mean([x["thesis_joint"] == FAULT_JOINT[fault]
-                                                          for x in pos]))},
+                "thesis": None if not has_thesis else {
+                    "auroc": auroc(h_thesis, th),
+                    "detection": float(np.mean(th >= THESIS_LIMIT_SIGMA)),
+                    "localisation": float(np.mean([x["thesis_joint"] == FAULT_JOINT[fault]
+                                                   for x in pos]))},
             }
         per_robot, per_robot_thesis = [], []
         for robot, h in first_healthy.items():
@@ -398,7 +400,8 @@ def metrics(rows: Sequence[Mapping[str, Any]], alert: float = 3.0) -> dict[str, 
                 continue
             rank = [SEVERITY_RANK[x["severity"]] for x in mine]
             per_robot.append(spearman(rank, [x["score"] for x in mine]))
-            per_robot_thesis.append(spearman(rank, [x["thesis_score"] for x in mine]))
+            if has_thesis:
+                per_robot_thesis.append(spearman(rank, [x["thesis_score"] for x in mine]))
         faulty = [x for x in ss if x["fault"] == fault]
         entry["spearman"] = {
             "per_robot_mean": float(np.nanmean(per_robot)) if per_robot else None,
