@@ -29,7 +29,7 @@ def test_severities_are_physical_and_the_suite_is_complete():
     assert fault_value("elbow_backlash", 1.0) == pytest.approx(4.363e-4, rel=1e-3)  # 3 arcmin
     s = Suite.reduced()
     all_cases = cases(s)
-    assert len(all_cases) == s.n_tests == 3 * 2 * (5 + 2 + 9)
+    assert len(all_cases) == s.n_tests == 3 * 2 * (5 + 2 + 9 + 2)
     assert len({c.seed for c in all_cases}) == len(all_cases)  # every test its own noise
 
 
@@ -46,6 +46,10 @@ def test_reduced_suite_meets_the_targets(reduced_rows):
     for fault, entry in m["faults"].items():
         for sev in ("moderate", "high"):
             assert entry[sev]["auroc"] == 1.0, (fault, sev)
+    # A heavier payload or a softer link alerts (the dynamics changed) but is not named a
+    # joint fault: its pattern matches no signature.
+    for name, c in m["changes"].items():
+        assert c["alerted"] == 1.0 and c["named_a_joint_fault"] == 0.0, name
     # The thesis's single-sensor rms_ratio separates much worse (validation.md).
     thesis = [e[s]["thesis"]["auroc"] for e in m["faults"].values() for s in ("moderate", "high")]
     assert sum(thesis) / len(thesis) < 0.8

@@ -675,7 +675,9 @@ def status(
             continue
         t = r["to_alarm_days"]
         table.add_row(r["robot"], r["excited_joint"], str(r["test"]), r["level"],
-                      r["located_joint"] or "—", r["fault_kind"] or "—", r["worst_sensor"],
+                      r["located_joint"] or "—",
+                      r["fault_kind"] or ("no known fault" if r["unrecognised_change"]
+                                          else "—"), r["worst_sensor"],
                       "—" if t is None else ("now" if t == 0 else f"{t:.0f}"))
     out.print(table)
 
@@ -897,6 +899,10 @@ def _print_detection(m: dict) -> None:
         thesis = sp["thesis_per_robot_mean"]
         out.print(f"{fault}: Spearman per robot {sp['per_robot_mean']:.2f} (thesis "
                   f"{'—' if thesis is None else f'{thesis:.2f}'}), pooled {sp['pooled']:.3f}")
+    for name, c in m.get("changes", {}).items():
+        out.print(f"{name.replace('_', ' ')} (not a joint fault): alerted {pct(c['alerted'])}, "
+                  f"named a joint fault {pct(c['named_a_joint_fault'])} (best similarity "
+                  f"{c['similarity_max']:.2f})")
     missed = [k for k, v in m["targets"]["checks"].items() if not v]
     out.print("targets: all met" if not missed else f"targets missed: {', '.join(missed)}")
 

@@ -55,6 +55,12 @@ FAULT_KIND = {"shoulder_friction": "friction", "elbow_friction": "friction",
               "elbow_backlash": "backlash"}
 SEVERITY_RANK = {"healthy": 0, "low": 1, "moderate": 2, "high": 3}
 
+#: Changes of the robot that are not joint faults (the joints stay healthy): a heavier
+#: payload and a softer link 2. An alert is right for them (the dynamics changed), a
+#: joint-fault diagnosis is not. Parameter path and factor on the robot's own value.
+NONFAULT_CHANGES = {"payload_change": ("payload", 1.3),
+                    "link2_stiffness_change": ("link2.bending_stiffness", 0.9)}
+
 
 def fault_value(fault: str, share: float) -> float:
     """The scenario value of a fault [N·m or rad] from its physical share."""
@@ -79,6 +85,7 @@ class Suite:
     seed: int = 20261214
     severities: Mapping[str, Mapping[str, float]] = field(
         default_factory=lambda: SEVERITY_SHARES)
+    changes: tuple[str, ...] = tuple(NONFAULT_CHANGES)  # one visit each per robot
 
     @classmethod
     def reduced(cls) -> Suite:
@@ -89,7 +96,7 @@ class Suite:
     def n_tests(self) -> int:
         n_faults = sum(len(v) for v in self.severities.values())
         return self.n_robots * len(self.excitations) * (self.n_baseline + self.n_holdout
-                                                         + n_faults)
+                                                         + n_faults + len(self.changes))
 
 
 @dataclass(frozen=True)
@@ -98,7 +105,7 @@ class Case:
 
     robot: int
     excited: str
-    role: str  # "baseline", "holdout" or "fault"
+    role: str  # "baseline", "holdout", "fault" or "change" (not a joint fault)
     session: int  # index of the condition within the robot (shared by the excitations)
     fault: str = "healthy"
     severity: str = "healthy"
@@ -124,7 +131,8 @@ def cases(suite: Suite) -> list[Case]:
             [("baseline", "healthy", "healthy", 0.0)] * suite.n_baseline
             + [("holdout", "healthy", "healthy", 0.0)] * suite.n_holdout
             + [("fault", fault, sev, fault_value(fault, share))
-               for fault, levels in suite.severities.items() for sev, share in levels.items()])
+               for fault, levels in suite.severities.items() for sev, share in levels.items()]
+            + [("change", name, "change", NONFAULT_CHANGES[name][1]) for name in suite.changes])
         for session, (role, fault, sev, value) in enumerate(conditions):
             for e, excited in enumerate(suite.excitations):
                 seed = int(np.random.default_rng([suite.seed, r, session, e]).integers(2**31))
@@ -140,7 +148,13 @@ def _scenario(suite: Suite, case: Case, params: ArmParams) -> Scenario:
                                    sensor_noise=suite.sensor_noise,
                                    amplitude_jitter=suite.amplitude_jitter))
     s = s.with_overrides({"test.excited": case.excited, "test.posture": suite.posture})
-    if case.fault != "healthy":
+    if case.role == "change":
+        path, factor = NONFAULT_CHANGES[case.fault]
+        value = params
+        for part in path.split("."):
+            value = getattr(value, part)
+        s = s.with_overrides({f"robot.{path}": float(value) * factor})
+    elif case.fault != "healthy":
         s = s.with_overrides({f"faults.{case.fault}": case.value})
     return s
 
@@ -340,8 +354,12 @@ def sessions_of(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             "robot": robot, "session": session, "fault": tests[0]["fault"],
             "severity": tests[0]["severity"], "role": tests[0]["role"],
             "score": float(a["session"].get("score", a["score"])),
-            "located_joint": a["located_joint"], "candidate_joint": diagnosis.get("joint"),
-            "kind": diagnosis.get("kind"), "levels": [t["assessment"]["level"] for t in tests],
+            "located_joint": a["located_joint"],
+            # What the engine would name: the diagnosis when its pattern is recognised.
+            "candidate_joint": diagnosis.get("joint") if diagnosis.get("recognised") else None,
+            "kind": diagnosis.get("kind") if diagnosis.get("recognised") else None,
+            "similarity": diagnosis.get("similarity"),
+            "levels": [t["assessment"]["level"] for t in tests],
             "thesis_score": thesis.get("A", float("nan")),
             "thesis_joint": None if not thesis else (
                 "elbow" if thesis.get("C", -np.inf) > thesis.get("A", -np.inf) else "shoulder"),
@@ -411,6 +429,17 @@ def metrics(rows: Sequence[Mapping[str, Any]], alert: float = 3.0) -> dict[str, 
             if per_robot_thesis else None,
         }
         out["faults"][fault] = entry
+    out["changes"] = {}
+    for name in NONFAULT_CHANGES:
+        mine = [x for x in ss if x["fault"] == name]
+        if mine:
+            out["changes"][name] = {
+                "sessions": len(mine),
+                "alerted": float(np.mean([x["score"] >= alert for x in mine])),
+                "named_a_joint_fault": float(np.mean([x["candidate_joint"] is not None
+                                                      for x in mine])),
+                "similarity_max": float(max(x["similarity"] for x in mine)),
+                "score_median": float(np.median([x["score"] for x in mine]))}
     out["targets"] = _check_targets(out)
     return out
 

@@ -267,6 +267,13 @@ class Assessment:
         return d["kind"] if d is not None and self.located_joint is not None else None
 
     @property
+    def unrecognised_change(self) -> bool:
+        """The visit changed beyond the alert limit in a way no fault signature matches."""
+        d = self.diagnosis
+        return (d is not None and not d.get("recognised", True)
+                and self.session.get("score", self.score) >= self.limits.alert)
+
+    @property
     def meaning(self) -> str:
         return LEVEL_TEXT[self.level]
 
@@ -292,7 +299,7 @@ class Assessment:
                 "alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump")},
             "warnings": list(self.warnings), "session": self.session,
             "relative": self.relative,
-            "fault_kind": self.fault_kind,
+            "fault_kind": self.fault_kind, "unrecognised_change": self.unrecognised_change,
         }
 
     @classmethod

@@ -32,6 +32,12 @@ import numpy as np
 from jointscope.errors import StoreError
 from jointscope.monitor.baseline import Baseline
 
+#: Cosine similarity below which a change is not recognised as any fault of the library.
+#: On the detection benchmark every fault visit scores ≥ 0.74 (moderate and high ≥ 0.815),
+#: while a 30 % heavier payload or a 10 % softer link 2 — changes, not joint faults — score
+#: 0.45–0.64 (validation.md).
+RECOGNISED = 0.7
+
 #: Band edges of the change features [Hz]: 2 Hz wide from 0.5 Hz.
 DEFAULT_EDGES = tuple(float(v) for v in np.arange(0.5, 52.0, 2.0))
 
@@ -93,6 +99,11 @@ class Diagnosis:
     similarity: float  # cosine similarity to the class centroid, in [-1, 1]
     margin: float  # similarity minus the runner-up's
     similarities: dict[str, float]
+
+    @property
+    def recognised(self) -> bool:
+        """The change looks like this fault (similarity ≥ :data:`RECOGNISED`)."""
+        return self.similarity >= RECOGNISED
 
 
 @dataclass(frozen=True, eq=False)

@@ -465,7 +465,10 @@ class Store:
             lvl = level(score, limits, tr, test_interval=max(interval, 1e-9))
             diagnosis = session.get("diagnosis")
             if diagnosis is not None:  # the signature library of this robot model decides
-                located = diagnosis["joint"] if session["score"] >= limits.alert else None
+                # An unrecognised pattern is a change that looks like none of the joint
+                # faults (payload, tooling, structure): it alerts, but names no joint.
+                located = (diagnosis["joint"] if session["score"] >= limits.alert
+                           and diagnosis["recognised"] else None)
                 confidence = diagnosis["confidence"]
             else:  # no library: the chain rule on the H/G scores
                 located, confidence = where.joint, where.confidence
@@ -533,6 +536,7 @@ class Store:
             out["diagnosis"] = {
                 "method": "signature", "library": library.model, "fault": d.fault,
                 "joint": d.joint, "kind": d.kind, "similarity": d.similarity,
+                "recognised": d.recognised,
                 "confidence": float(d.margin / max(1 - (d.similarity - d.margin), 1e-9)),
                 "similarities": d.similarities,
                 "excitations": [e for e in library.excitations if e in features]}
@@ -649,8 +653,9 @@ class Store:
                                 "level": a.level, "meaning": LEVEL_TEXT[a.level],
                                 "score": a.score, "located_joint": a.located_joint,
                                 "confidence": a.confidence, "worst_sensor": a.worst_sensor,
-                                "fault_kind": Assessment.from_dict(json.loads(a.detail))
-                                .fault_kind if a.detail else None,
+                                "fault_kind": self._assessment_of(s, t, a).fault_kind,
+                                "unrecognised_change":
+                                    self._assessment_of(s, t, a).unrecognised_change,
                                 "to_alarm_days": a.to_alarm_days})
         return out
 

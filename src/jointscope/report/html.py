@@ -19,6 +19,7 @@ from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescap
 
 from jointscope import __version__
 from jointscope.monitor.assess import Assessment
+from jointscope.monitor.signatures import RECOGNISED
 from jointscope.report import figures
 from jointscope.report.tables import SUMMARY_TITLES, fmt, summary_keys
 
@@ -69,6 +70,9 @@ def _render(template: str, **context: Any) -> str:
     return _env.get_template(template).render(
         version=__version__, generated=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
         **context)
+
+
+_env.globals["recognised"] = RECOGNISED
 
 
 class _Figures:
