@@ -653,7 +653,8 @@ def status(
     db: DbOption = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
 ) -> None:
-    """Condition of each robot: level, located joint, worst sensor, time to alarm.
+    """Condition of each robot and excited joint: level, located joint and fault kind, worst
+    sensor and its worst indicator, projected days to alarm.
 
       jointscope status
 
@@ -666,9 +667,9 @@ def status(
     table = Table(title="condition", title_justify="left",
                   caption="O no defect · S repair at the earliest convenience · "
                           "H failure soon · E shut down now", caption_justify="left")
-    for col in ("robot", "excited", "test", "level", "located joint", "kind",
-                "worst sensor", "days to alarm"):
-        table.add_column(col)
+    for col in ("robot", "excited", "test", "level", "joint", "kind", "worst sensor, indicator",
+                "alarm in"):
+        table.add_column(col, overflow="fold")
     for r in rows:
         if r["level"] is None:
             table.add_row(r["robot"], "", "", "—", "no baseline yet", "", "", "")
@@ -677,8 +678,10 @@ def status(
         table.add_row(r["robot"], r["excited_joint"], str(r["test"]), r["level"],
                       r["located_joint"] or "—",
                       r["fault_kind"] or ("no known fault" if r["unrecognised_change"]
-                                          else "—"), r["worst_sensor"],
-                      "—" if t is None else ("now" if t == 0 else f"{t:.0f}"))
+                                          else "—"),
+                      r["worst_sensor"] + (f" {r['worst_indicator']}" if r["worst_indicator"]
+                                           else ""),
+                      "—" if t is None else ("now" if t == 0 else f"{t:.0f} d"))
     out.print(table)
 
 

@@ -648,14 +648,17 @@ class Store:
                         out.append({"robot": rid, "config": key, "level": None})
                         continue
                     t, a = row
+                    full = self._assessment_of(s, t, a)
+                    worst_indicator = (full.worst_indicator[full.sensors.index(a.worst_sensor)]
+                                       if a.worst_sensor in full.sensors else None)
                     out.append({"robot": rid, "config": key, "excited_joint": t.excited_joint,
                                 "test": t.id, "recorded_at": _aware(t.recorded_at).isoformat(),
                                 "level": a.level, "meaning": LEVEL_TEXT[a.level],
                                 "score": a.score, "located_joint": a.located_joint,
                                 "confidence": a.confidence, "worst_sensor": a.worst_sensor,
-                                "fault_kind": self._assessment_of(s, t, a).fault_kind,
-                                "unrecognised_change":
-                                    self._assessment_of(s, t, a).unrecognised_change,
+                                "worst_indicator": worst_indicator or None,
+                                "fault_kind": full.fault_kind,
+                                "unrecognised_change": full.unrecognised_change,
                                 "to_alarm_days": a.to_alarm_days})
         return out
 
