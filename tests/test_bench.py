@@ -19,6 +19,10 @@ def test_auroc_and_spearman_against_hand_results():
     assert auroc([1, 2, 3], [4, 5]) == 1.0
     assert auroc([1, 2, 3], [0, 0.5]) == 0.0
     assert auroc([1, 2], [2, 3]) == pytest.approx((1 + 0.5 + 1 + 1) / 4)
+    from jointscope.bench.detection import _upper95
+
+    assert _upper95(0, 180) == pytest.approx(1 - 0.05 ** (1 / 180))  # 1.65 %
+    assert _upper95(0, 180) < 0.02 < _upper95(0, 60)
     assert spearman([0, 1, 2, 3], [1.0, 2.0, 5.0, 9.0]) == pytest.approx(1.0)
     assert spearman([0, 1, 2, 3], [9.0, 5.0, 2.0, 1.0]) == pytest.approx(-1.0)
 

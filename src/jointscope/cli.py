@@ -895,6 +895,7 @@ def _print_detection(m: dict) -> None:
                           f"{t['auroc']:.2f}, {pct(t['detection'])}, {pct(t['localisation'])}")
     out.print(table)
     out.print(f"healthy visits: {h['sessions']}, false alarms {pct(h['false_alarm_rate'])} "
+              f"(95 % upper bound {100 * h['false_alarm_rate_upper95']:.1f} %) "
               f"(thesis method {pct(h['thesis_false_alarm_rate'])}), score median "
               f"{h['score_median']:.2f}, max {h['score_max']:.2f}")
     for fault, entry in m["faults"].items():

@@ -75,7 +75,9 @@ class Suite:
 
     n_robots: int = 12
     n_baseline: int = 5
-    n_holdout: int = 5
+    #: Held-out healthy visits per robot: 180 in all, so that no false alarm bounds the
+    #: false-alarm rate below 2 % at 95 % confidence (Clopper–Pearson: 1.7 %).
+    n_holdout: int = 15
     excitations: tuple[str, ...] = ("shoulder", "elbow")
     robot_scatter: float = 0.05  # relative σ between robots
     test_scatter: float = 0.01  # relative σ between tests of one robot
@@ -252,6 +254,13 @@ def auroc(negative: Sequence[float], positive: Sequence[float]) -> float:
     return float(greater + 0.5 * ties)
 
 
+def _upper95(k: int, n: int) -> float:
+    """One-sided 95 % Clopper–Pearson upper bound of a rate seen k times in n."""
+    from scipy.stats import beta
+
+    return 1.0 if k >= n else float(beta.ppf(0.95, k + 1, n - k))
+
+
 def spearman(x: Sequence[float], y: Sequence[float]) -> float:
     """Spearman rank correlation (average ranks for ties)."""
     from scipy.stats import spearmanr
@@ -378,6 +387,8 @@ def metrics(rows: Sequence[Mapping[str, Any]], alert: float = 3.0) -> dict[str, 
         "alert": alert, "thesis_limit_sigma": THESIS_LIMIT_SIGMA,
         "healthy": {"sessions": len(healthy),
                     "false_alarm_rate": float(np.mean(h_ours >= alert)) if healthy else None,
+                    "false_alarm_rate_upper95": _upper95(int(np.sum(h_ours >= alert)),
+                                                         len(healthy)) if healthy else None,
                     "score_median": float(np.median(h_ours)) if healthy else None,
                     "score_max": float(h_ours.max()) if healthy else None,
                     "thesis_false_alarm_rate": float(np.mean(h_thesis >= THESIS_LIMIT_SIGMA))
