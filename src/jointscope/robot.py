@@ -65,15 +65,24 @@ class Calibration:
     full_scale: float | None = None
 
 
+#: Keys of a robot's own condition limits (``[limits]``; jointscope.monitor.assess.Limits).
+LIMIT_KEYS = ("alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump")
+
+
 @dataclass(frozen=True)
 class RobotSpec:
-    """A robot as the maintenance engine sees it."""
+    """A robot as the maintenance engine sees it.
+
+    ``limits`` overrides the engine's default condition limits for this robot (e.g. a lower
+    alert limit for a critical cell); the values are checked when the robot is added.
+    """
 
     id: str
     model: str = ""
     joints: tuple[JointSpec, ...] = ()
     sensors: tuple[SensorSpec, ...] = ()
     calibration: Mapping[str, Calibration] = field(default_factory=dict)
+    limits: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.id or not isinstance(self.id, str):
@@ -114,7 +123,7 @@ class RobotSpec:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RobotSpec:
-        known = {"id", "model", "joints", "sensors", "calibration"}
+        known = {"id", "model", "joints", "sensors", "calibration", "limits"}
         for key in data:
             if key not in known:
                 raise ConfigError(f"unknown robot spec key {key!r}")
@@ -143,8 +152,17 @@ class RobotSpec:
                     raise ConfigError(f"unknown robot spec key 'calibration.{name}.{key}'")
             calibration[name] = Calibration(float(c.get("offset", 0.0)),
                                             float(c.get("gain", 1.0)), c.get("full_scale"))
+        limits = {}
+        for key, value in dict(data.get("limits", {})).items():
+            if key not in LIMIT_KEYS:
+                raise ConfigError(f"unknown robot spec key 'limits.{key}' (known: "
+                                  f"{', '.join(LIMIT_KEYS)})")
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(f"robot spec key 'limits.{key}' must be a number")
+            limits[key] = int(value) if key == "rate_window" else float(value)
         return cls(id=data.get("id", ""), model=str(data.get("model", "")),
-                   joints=tuple(joints), sensors=tuple(sensors), calibration=calibration)
+                   joints=tuple(joints), sensors=tuple(sensors), calibration=calibration,
+                   limits=limits)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> RobotSpec:
@@ -159,4 +177,5 @@ class RobotSpec:
             "calibration": {k: {"offset": c.offset, "gain": c.gain,
                                 **({"full_scale": c.full_scale} if c.full_scale else {})}
                             for k, c in self.calibration.items()},
+            **({"limits": dict(self.limits)} if self.limits else {}),
         }

@@ -203,3 +203,24 @@ def test_assessments_stored_by_an_earlier_version_still_read(store, recordings):
     from jointscope.report import html
 
     assert "<!DOCTYPE html>" in html.test_report(store, ids[1])
+
+
+def test_a_robot_s_own_limits_are_used_and_checked(store, robot_spec, recordings):
+    from jointscope.errors import ConfigError
+    from jointscope.robot import RobotSpec
+
+    strict = RobotSpec.from_dict({**robot_spec.to_dict(), "id": "strict",
+                                  "limits": {"alert": 0.1, "alarm": 0.2, "emergency": 0.3}})
+    store.add_robot(strict)
+    assert store.robot("strict").limits == {"alert": 0.1, "alarm": 0.2, "emergency": 0.3}
+    ids = [ingest_file(store, "strict", p) for p in recordings]
+    store.set_baseline("strict", ids[:2])
+    a = store.assess(ids[2])
+    assert a.limits.alert == 0.1 and a.level == "E"  # any change is beyond these limits
+    with pytest.raises(ConfigError, match=r"limits\.alrt"):
+        RobotSpec.from_dict({**robot_spec.to_dict(), "id": "x", "limits": {"alrt": 2}})
+    bad = RobotSpec.from_dict({**robot_spec.to_dict(), "id": "x",
+                               "limits": {"alert": 8.0, "alarm": 6.0}})
+    with pytest.raises(ConfigError, match="alert < alarm"):
+        store.add_robot(bad)
+    assert "x" not in store.robot_ids()

@@ -28,7 +28,7 @@ from sqlalchemy.exc import IntegrityError, OperationalError, SQLAlchemyError
 from sqlalchemy.orm import Session
 
 from jointscope.analysis import TestResult
-from jointscope.errors import StoreError
+from jointscope.errors import ConfigError, StoreError
 from jointscope.monitor.assess import LEVEL_TEXT, Assessment, Limits, level, locate, trend
 from jointscope.monitor.baseline import (
     Baseline,
@@ -165,7 +165,8 @@ class Store:
     # -- robots ------------------------------------------------------------------------------
 
     def add_robot(self, spec: RobotSpec) -> None:
-        """Register a robot; StoreError if its id exists."""
+        """Register a robot; StoreError if its id exists, ConfigError for bad limits."""
+        robot_limits(spec)  # limits that contradict each other fail here, not at assess
         self.check_schema()
         with Session(self.engine) as s, s.begin():
             if s.get(RobotRow, spec.id) is not None:
@@ -428,12 +429,15 @@ class Store:
 
     def assess(self, test_id: int, limits: Limits | None = None) -> Assessment | None:
         """Score a stored test against its configuration's baseline, store and return the
-        assessment (None if the configuration has no baseline yet)."""
-        limits = limits or Limits()
+        assessment (None if the configuration has no baseline yet). ``limits`` default to
+        the robot's own (its spec's ``[limits]``), else the engine's."""
         with Session(self.engine) as s, s.begin():
             test = s.get(TestRow, test_id)
             if test is None:
                 raise StoreError(f"no test {test_id}")
+            if limits is None:
+                robot_spec = RobotSpec.from_dict(json.loads(s.get(RobotRow, test.robot_id).spec))
+                limits = robot_limits(robot_spec)
             found = self._baseline(s, test.robot_id, test.config_key)
             if found is None:
                 return None
@@ -668,6 +672,14 @@ class Store:
             if sha is None:
                 raise StoreError(f"no test {test_id}")
             return s.get(RecordingRow, sha).data
+
+
+def robot_limits(spec: RobotSpec) -> Limits:
+    """The condition limits of a robot: the engine's defaults with its spec's overrides."""
+    try:
+        return Limits(**spec.limits)
+    except ConfigError as exc:
+        raise ConfigError(f"robot {spec.id!r} [limits]: {exc}") from None
 
 
 def _aware(t: datetime) -> datetime:
