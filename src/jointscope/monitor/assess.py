@@ -326,8 +326,7 @@ class Assessment:
     @property
     def combined_score(self) -> tuple[float, ...]:
         """Per sensor, the larger of the FRF and H/G scores (what sets the level)."""
-        return tuple(float(np.nanmax([a, b])) if np.isfinite([a, b]).any() else np.nan
-                     for a, b in zip(self.frf_score, self.htf_score, strict=True))
+        return tuple(float(v) for v in np.fmax(self.frf_score, self.htf_score))
 
     def plot(self):
         """The robot's chain with each sensor coloured by its combined change score and the

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from jointscope.errors import StoreError
-from jointscope.monitor.baseline import Baseline
+from jointscope.monitor.baseline import Baseline, _log_abs
 
 #: Cosine similarity below which a change is not recognised as any fault of the library.
 #: On the detection benchmark every fault visit scores ≥ 0.74 (moderate and high ≥ 0.815),
@@ -61,8 +61,7 @@ def change_features(f: np.ndarray, frf: np.ndarray, coherence: np.ndarray,
     ndarray, shape (n_sensors * (len(edges) - 1),)
         Sensor-major; a band with no usable line gives 0.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = (np.log(np.abs(frf)) - baseline.log_mag_mean) / baseline.log_mag_std
+    z = (_log_abs(frf) - baseline.log_mag_mean) / baseline.log_mag_std  # as score_test
     w = np.minimum(baseline.weight, coherence)
     ok = np.isfinite(z) & np.isfinite(w)
     z = np.where(ok, z, 0.0)

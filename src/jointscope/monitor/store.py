@@ -435,22 +435,20 @@ class Store:
             test = s.get(TestRow, test_id)
             if test is None:
                 raise StoreError(f"no test {test_id}")
-            if limits is None:
-                robot_spec = RobotSpec.from_dict(json.loads(s.get(RobotRow, test.robot_id).spec))
-                limits = robot_limits(robot_spec)
+            spec = RobotSpec.from_dict(json.loads(s.get(RobotRow, test.robot_id).spec))
+            limits = limits or robot_limits(spec)
             found = self._baseline(s, test.robot_id, test.config_key)
             if found is None:
                 return None
             baseline_id, base = found
-            spec = RobotSpec.from_dict(json.loads(s.get(RobotRow, test.robot_id).spec))
             _, ind, frf, htf, coh = self._test_arrays(s, test_id, list(base.sensors))
             sc = score_test(base, ind, frf, htf, coh)
             worst = int(np.nanargmax(np.where(np.isfinite(sc.frf), sc.frf, -np.inf)))
             score = sc.overall
             links = [spec.sensor(n).link for n in base.sensors]
             where = locate(spec.joint_names, links, sc.htf, limits)
-            session = self._session(s, test, base, frf, coh, score, spec)
             f = self._test_f(s, test_id)
+            session = self._session(s, test, f, base, frf, coh, score, spec)
             bands = TestPlan.from_dict(json.loads(test.plan)).resolved_bands(float(f[-1]))
             relative = {k: [_finite(v) for v in values] for k, values in
                         relative_indicators(f, frf, htf, base, bands).items()}
@@ -506,8 +504,8 @@ class Store:
                                 detail=json.dumps(result.to_dict())))
             return result
 
-    def _session(self, s: Session, test: TestRow, base: Baseline, frf: np.ndarray,
-                 coh: np.ndarray, score: float, spec: RobotSpec) -> dict:
+    def _session(self, s: Session, test: TestRow, f: np.ndarray, base: Baseline,
+                 frf: np.ndarray, coh: np.ndarray, score: float, spec: RobotSpec) -> dict:
         """The maintenance visit this test belongs to: the robot's tests of other
         configurations recorded within SESSION_HOURS of it. Returns its tests, its score (the
         largest of its tests') and, if the robot model has a signature library, the
@@ -519,7 +517,6 @@ class Store:
             if abs(_aware(t.recorded_at) - t0) <= window]
         library = builtin_library(spec.model) if spec.model else None
         usable = library is not None and tuple(base.sensors) == library.sensors
-        f = self._test_f(s, test.id)
         features = {test.excited_joint: change_features(f, frf, coh, base, library.edges)
                     } if usable else {}
         tests, scores = [test.id], [score]
