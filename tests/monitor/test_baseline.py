@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from jointscope.models import sdof_frf
-from jointscope.monitor.baseline import build_baseline, score_test
+from jointscope.monitor.baseline import build_baseline, common_change, score_test
 
 F = np.linspace(0.5, 25, 200)
 SENSORS = ("A", "B")
@@ -71,3 +71,28 @@ def test_relative_indicators_are_zero_for_the_baseline_mismatch_and_see_a_change
     rel = relative_indicators(f, G[0], changed, base, bands)
     assert np.all(rel["rel_ratio_db_max:10-20"] == pytest.approx(20 * np.log10(2), abs=0.2))
     assert np.all(rel["rel_rms_ratio:10-20"] > 0.3)
+
+
+def test_common_change_is_zero_for_one_shared_factor_and_high_for_unrelated_ones():
+    rng = np.random.default_rng(3)
+    f = np.linspace(1, 45, 300)
+    shared = 0.3 * np.sin(f / 4) + 0.1j * np.cos(f / 7)  # any complex log factor
+    same = np.broadcast_to(shared, (4, f.size))
+    assert common_change(same) == pytest.approx(0.0, abs=1e-12)
+    # Unrelated changes: E[spread²]/E[change²] = 1 − 1/n_sensors.
+    unrelated = rng.normal(size=(200, 4, f.size))
+    assert np.mean(common_change(unrelated)) == pytest.approx(np.sqrt(0.75), rel=0.01)
+    # A shared factor plus a small sensor-own part: ratio = own / total RMS.
+    mixed = same.real + 0.1 * rng.normal(size=(4, f.size))
+    expect = 0.1 * np.sqrt(0.75) / np.sqrt(np.mean(same.real**2) + 0.01)
+    assert common_change(mixed) == pytest.approx(expect, rel=0.05)
+
+
+def test_common_change_weights_and_missing_lines():
+    x = np.array([[1.0, 1.0, 5.0], [1.0, 1.0, -5.0]])
+    # The disagreeing third line dominates unless its weight is zero or it is missing.
+    assert common_change(x) > 0.9
+    assert common_change(x, np.array([1.0, 1.0, 0.0])) == pytest.approx(0.0)
+    assert common_change(np.where([[0, 0, 1], [0, 0, 1]], np.nan, x)) == pytest.approx(0.0)
+    assert np.isnan(common_change(np.full((2, 3), np.nan)))
+    assert common_change(np.zeros((3, 2, 3)) + x).shape == (3,)

@@ -1,6 +1,13 @@
-"""The thesis's §4.7 finding on the thesis rig (examples/thesis_rig.toml): friction across
-the elbow raises the HT mismatch clearly at C, just beyond the elbow, while A, at the
-shoulder, stays at its baseline (Tables 4.8, 4.9)."""
+"""The thesis's §4.6-4.7 findings on the twin.
+
+§4.7 on the thesis rig (examples/thesis_rig.toml): friction across the elbow raises the HT
+mismatch clearly at C, just beyond the elbow, while A, at the shoulder, stays at its
+baseline (Tables 4.8, 4.9). §4.6: shoulder friction under shoulder excitation changes every
+sensor's FRF by one common factor (the physics of a fault at the excited joint, method.md
+§8), so it shows at every sensor and which sensor's HT mismatch rises most is a matter of
+that sensor's own FRF, not of its distance from the shoulder; the mismatch grows with the
+friction level.
+"""
 
 from pathlib import Path
 
@@ -89,3 +96,45 @@ def test_elbow_friction_changes_c_far_more_than_a(relative_table):
     for level in (0.4, 1.0):
         row = relative_table[("elbow_friction", level)]["rel_rms_ratio:full"]
         assert row[2] > 4 * row[0]  # C 0.62 / 0.84 against A 0.12 / 0.14
+
+
+@pytest.fixture(scope="module")
+def change_ratios():
+    """common_change of ln|G/G0| (1-45 Hz) on the default twin without parameter scatter
+    or jitter (sensor noise and A/D as usual), per (excited joint, fault, level)."""
+    from jointscope.monitor.baseline import common_change
+
+    def frf(excited, fault=None, level=0.0):
+        over = {"test.excited": excited, "nuisance.parameter_scatter": 0.0,
+                "nuisance.amplitude_jitter": 0.0}
+        if fault:
+            over[f"faults.{fault}"] = level
+        r = analyze(Scenario(seed=1).with_overrides(over).simulate())
+        return r.f, np.stack([r.channels[n].frf.values for n in "ABCD"])
+
+    out = {}
+    cases = {"shoulder": [("shoulder_friction", 1.0), ("shoulder_friction", 4.0),
+                          ("elbow_friction", 0.4), ("elbow_backlash", 1e-3)],
+             "elbow": [("elbow_friction", 0.4), ("elbow_backlash", 1e-3),
+                       ("shoulder_friction", 4.0)]}
+    for excited, faults in cases.items():
+        f, g0 = frf(excited)
+        band = (f >= 1) & (f <= 45)
+        for fault, level in faults:
+            _, g = frf(excited, fault, level)
+            out[(excited, fault, level)] = float(
+                common_change(np.log(np.abs(g[:, band] / g0[:, band]))))
+    return out
+
+
+def test_a_fault_at_the_excited_joint_changes_every_sensor_by_one_factor(change_ratios):
+    """0 = every sensor's FRF changed by the same factor, 0.87 = unrelated changes.
+    Measured: shoulder excitation, shoulder friction 0.056 / 0.043; elbow excitation, elbow
+    friction 0.065, elbow backlash 0.092 — against 0.57-0.83 for a fault at the other
+    joint."""
+    for key in (("shoulder", "shoulder_friction", 1.0), ("shoulder", "shoulder_friction", 4.0),
+                ("elbow", "elbow_friction", 0.4), ("elbow", "elbow_backlash", 1e-3)):
+        assert change_ratios[key] < 0.15, key
+    for key in (("shoulder", "elbow_friction", 0.4), ("shoulder", "elbow_backlash", 1e-3),
+                ("elbow", "shoulder_friction", 4.0)):
+        assert change_ratios[key] > 0.45, key

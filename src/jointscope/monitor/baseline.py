@@ -255,3 +255,40 @@ def relative_indicators(
             out[f"rel_ratio_db_min:{name}"] = db.min
             out[f"rel_ratio_db_span:{name}"] = db.span
     return out
+
+
+def common_change(log_change: np.ndarray, weight: np.ndarray | None = None) -> np.ndarray:
+    """How far a change of the FRFs is one factor shared by every sensor.
+
+    A nonlinearity at the excited joint's own drive (friction on the motor shaft, a gear
+    between motor and link) enters the otherwise linear structure through the same
+    coordinate as the excitation, so every sensor's FRF is its own linear transmissibility
+    times one common factor, G_s = T_s·F, and the fault changes all of them alike:
+    ln G_s − ln G_s0 = ln F − ln F0 for every s. A change elsewhere along the chain enters
+    through another coordinate and changes each sensor differently (docs/method.md §8).
+
+    Parameters
+    ----------
+    log_change : ndarray, shape (..., n_sensors, n_freq)
+        ln|G| − ln|G_ref| per line (or the complex ln(G/G_ref)); NaN lines are left out.
+    weight : ndarray, broadcastable to ``log_change``, optional
+        Line weights (e.g. coherence), default 1.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        RMS of the departure from the sensors' weighted mean change, over the RMS of the
+        change: 0 when every sensor changed by one factor, about √(1 − 1/n_sensors) for
+        unrelated changes, NaN without a usable line.
+    """
+    x = np.asarray(log_change)
+    w = np.ones(x.shape) if weight is None else np.broadcast_to(weight, x.shape).astype(float)
+    w = np.where(np.isfinite(x), w, 0.0)
+    x = np.where(np.isfinite(x), x, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.sum(w * x, axis=-2, keepdims=True) / np.sum(w, axis=-2, keepdims=True)
+        mean = np.where(np.isfinite(mean), mean, 0.0)
+        total = np.sum(w, axis=(-2, -1))
+        change = np.sum(w * np.abs(x) ** 2, axis=(-2, -1)) / total
+        spread = np.sum(w * np.abs(x - mean) ** 2, axis=(-2, -1)) / total
+        return np.sqrt(spread / change)
