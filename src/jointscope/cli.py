@@ -874,7 +874,7 @@ def _print_detection(m: dict) -> None:
                         f"({m['seconds']:.0f} s); alert limit {m['alert']:g}",
                   title_justify="left")
     for col in ("fault", "severity", "AUROC", "detected", "located", "kind",
-                "thesis: AUROC, det., loc."):
+                "common factor: located, of detected", "thesis: AUROC, det., loc."):
         table.add_column(col, justify="right")
     short = {"shoulder_friction": "shoulder friction", "elbow_friction": "elbow friction",
              "elbow_backlash": "elbow backlash"}
@@ -891,6 +891,8 @@ def _print_detection(m: dict) -> None:
             table.add_row(short.get(fault, fault), sev, f"{e['auroc']:.3f}",
                           pct(e["detection"]), pct(e["localisation"]),
                           pct(e["classification"]),
+                          f"{pct(e.get('localisation_common'))}, "
+                          f"{pct(e.get('localisation_common_detected'))}",
                           "—" if t is None else
                           f"{t['auroc']:.2f}, {pct(t['detection'])}, {pct(t['localisation'])}")
     out.print(table)
@@ -906,7 +908,8 @@ def _print_detection(m: dict) -> None:
     for name, c in m.get("changes", {}).items():
         out.print(f"{name.replace('_', ' ')} (not a joint fault): alerted {pct(c['alerted'])}, "
                   f"named a joint fault {pct(c['named_a_joint_fault'])} (best similarity "
-                  f"{c['similarity_max']:.2f})")
+                  f"{c['similarity_max']:.2f}; by the common factor "
+                  f"{pct(c.get('named_a_joint_common'))})")
     missed = [k for k, v in m["targets"]["checks"].items() if not v]
     out.print("targets: all met" if not missed else f"targets missed: {', '.join(missed)}")
 

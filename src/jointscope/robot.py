@@ -66,7 +66,8 @@ class Calibration:
 
 
 #: Keys of a robot's own condition limits (``[limits]``; jointscope.monitor.assess.Limits).
-LIMIT_KEYS = ("alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump")
+LIMIT_KEYS = ("alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump",
+              "common_change")
 
 
 @dataclass(frozen=True)

@@ -224,3 +224,55 @@ def test_a_robot_s_own_limits_are_used_and_checked(store, robot_spec, recordings
     with pytest.raises(ConfigError, match="alert < alarm"):
         store.add_robot(bad)
     assert "x" not in store.robot_ids()
+
+
+def test_without_a_signature_library_the_common_factor_locates_the_joint(db_url, tmp_path):
+    """A robot model the engine has no fault signatures for: each visit's joint comes from
+    the test that changed every sensor's FRF alike (method.md §8)."""
+    from datetime import UTC, datetime, timedelta
+
+    from jointscope.report.html import test_report
+    from jointscope.robot import RobotSpec
+    from jointscope.sim.scenario import Scenario
+    from tests.report.test_html import check_html
+
+    spec = RobotSpec.from_dict({
+        "id": "arm-7", "model": "custom-2link",
+        "joints": [{"name": "shoulder"}, {"name": "elbow"}],
+        "sensors": {"A": {"link": 1, "position": 0.1}, "B": {"link": 1, "position": 0.65},
+                    "C": {"link": 2, "position": 0.05}, "D": {"link": 2, "position": 0.6}}})
+    base = Scenario(seed=50).with_overrides({"nuisance.parameter_scatter": 0.01,
+                                             "nuisance.amplitude_jitter": 0.01})
+    start = datetime(2026, 3, 2, 8, tzinfo=UTC)
+    with Store(db_url) as store:
+        store.upgrade()
+        store.add_robot(spec)
+
+        def ingest(visit, excited, faults=None):
+            when = start + timedelta(days=visit, hours=excited == "elbow")
+            rec = base.with_overrides({"test.excited": excited, "seed": 50 + 2 * visit
+                                       + (excited == "elbow"), "recorded_at": when.isoformat(),
+                                       **(faults or {})}).simulate()
+            path = tmp_path / f"{visit}_{excited}.h5"
+            io.write(rec, path)
+            return store.ingest("arm-7", analyze(rec), path.read_bytes(), new_config=visit < 3)
+
+        for excited in ("shoulder", "elbow"):
+            store.set_baseline("arm-7", [ingest(v, excited) for v in range(3)])
+        cases = {3: ({"faults.shoulder_friction": 2.0}, "shoulder"),
+                 4: ({"faults.elbow_friction": 0.4}, "elbow"),
+                 5: ({"robot.payload": 0.26}, None)}  # +30 %: no joint's drive
+        for visit, (faults, joint) in cases.items():
+            a = [store.assess(ingest(visit, e, faults)) for e in ("shoulder", "elbow")][-1]
+            assert a.diagnosis is None and set(a.common) == {"shoulder", "elbow"}
+            assert a.location_method == "common factor"
+            assert a.located_joint == joint, (visit, a.common)
+            assert a.unrecognised_change is (joint is None)
+            assert a.fault_kind is None  # the kind needs a signature library
+            again = store.assessment(a.test)  # stored and read back alike
+            assert again.located_joint == joint and again.common == a.common
+            page = test_report(store, a.test)
+            check_html(page)
+            assert "sensors changed alike" in page
+            assert ("a change in none of the drives" in page) is (joint is None)
+            assert ("whose own test changed every sensor alike" in page) is (joint is not None)

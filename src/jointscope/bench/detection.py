@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from jointscope.monitor.assess import Limits, locate_common
 from jointscope.sim.arm import ArmParams
 from jointscope.sim.scenario import Nuisance, Scenario
 
@@ -49,6 +50,7 @@ SEVERITY_SHARES = {
     "elbow_friction": {"low": 0.025, "moderate": 0.05, "high": 0.10},
     "elbow_backlash": {"low": 0.25, "moderate": 0.5, "high": 1.0},
 }
+JOINTS = ("shoulder", "elbow")
 FAULT_JOINT = {"shoulder_friction": "shoulder", "elbow_friction": "elbow",
                "elbow_backlash": "elbow"}
 FAULT_KIND = {"shoulder_friction": "friction", "elbow_friction": "friction",
@@ -367,6 +369,9 @@ def sessions_of(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             # What the engine would name: the diagnosis when its pattern is recognised.
             "candidate_joint": diagnosis.get("joint") if diagnosis.get("recognised") else None,
             "kind": diagnosis.get("kind") if diagnosis.get("recognised") else None,
+            # What the engine would name without the signature library (method.md §8).
+            "common_joint": locate_common(JOINTS, a["session"].get("common_change") or {},
+                                          Limits())[0],
             "similarity": diagnosis.get("similarity"),
             "levels": [t["assessment"]["level"] for t in tests],
             "thesis_score": thesis.get("A", float("nan")),
@@ -408,6 +413,7 @@ def metrics(rows: Sequence[Mapping[str, Any]], alert: float = 3.0) -> dict[str, 
             th = np.array([x["thesis_score"] for x in pos])
             detected = sc >= alert
             located = np.array([x["candidate_joint"] == FAULT_JOINT[fault] for x in pos])
+            common = np.array([x["common_joint"] == FAULT_JOINT[fault] for x in pos])
             entry[sev] = {
                 "sessions": len(pos),
                 "auroc": auroc(h_ours, sc), "detection": float(np.mean(detected)),
@@ -415,6 +421,9 @@ def metrics(rows: Sequence[Mapping[str, Any]], alert: float = 3.0) -> dict[str, 
                 "localisation_detected": float(np.mean(located[detected])) if detected.any()
                 else None,
                 "classification": float(np.mean([x["kind"] == FAULT_KIND[fault] for x in pos])),
+                "localisation_common": float(np.mean(common)),
+                "localisation_common_detected": float(np.mean(common[detected]))
+                if detected.any() else None,
                 "score_median": float(np.median(sc)),
                 "thesis": None if not has_thesis else {
                     "auroc": auroc(h_thesis, th),
@@ -449,6 +458,8 @@ def metrics(rows: Sequence[Mapping[str, Any]], alert: float = 3.0) -> dict[str, 
                 "alerted": float(np.mean([x["score"] >= alert for x in mine])),
                 "named_a_joint_fault": float(np.mean([x["candidate_joint"] is not None
                                                       for x in mine])),
+                "named_a_joint_common": float(np.mean([x["common_joint"] is not None
+                                                       for x in mine])),
                 "similarity_max": float(max(x["similarity"] for x in mine)),
                 "score_median": float(np.median([x["score"] for x in mine]))}
     out["targets"] = _check_targets(out)

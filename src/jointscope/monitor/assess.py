@@ -23,11 +23,17 @@ the rise *across* the faulty joint is its signature — "if the distal FRF were 
 more nonlinear than the proximal FRF … a significant nonlinear effect exists across the elbow
 joint drive" (thesis §4.5.3). On the twin, elbow friction raises A's score as much as the
 elbow jump; the largest-jump rule then blames the shoulder (validation.md).
+
+Better, where a visit excites each joint in turn (:func:`locate_common`, method.md §8): a
+fault in a joint's drive changes every sensor's FRF by one common factor in the test that
+excites that joint, and each sensor differently in the others. The engine locates by the
+robot model's fault signatures where it has a library, by the common factor otherwise, and
+by the chain rule only when the visit's tests cannot decide.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,6 +59,9 @@ class Limits:
     rate_horizon: float = 4.0  # tests: projected crossing of the alarm within this → S
     rate_window: int = 5  # recent tests used for the trend
     min_jump: float = 2.0  # a localisation jump smaller than this is not significant
+    #: A test whose change is at most this common_change ratio changed every sensor alike:
+    #: the fault is at its excited joint (method.md §8; 0 alike, 0.87 unrelated).
+    common_change: float = 0.45
 
     def __post_init__(self) -> None:
         if not 0 < self.alert < self.alarm < self.emergency:
@@ -62,6 +71,9 @@ class Limits:
             raise ConfigError("limits.rate_window must be at least 3 tests")
         if self.rate_horizon <= 0 or self.min_jump <= 0:
             raise ConfigError("limits.rate_horizon and limits.min_jump must be positive")
+        if not 0 < self.common_change < 1:
+            raise ConfigError("limits.common_change must be in (0, 1), got "
+                              f"{self.common_change}")
 
 
 @dataclass(frozen=True)
@@ -187,6 +199,50 @@ def locate(
     return Location(joint=best, jumps=jumps, confidence=jumps[best] / positive)
 
 
+def locate_common(joint_order: Sequence[str], common: Mapping[str, Mapping[str, float]],
+                  limits: Limits, n_sensors: int = 4) -> tuple[str | None, float, bool]:
+    """Locate a fault from the visit's tests without a robot model (method.md §8).
+
+    A fault in a joint's drive changes every sensor alike in the test that excites that
+    joint, and each sensor differently in the others. If the visit reaches the alert limit,
+    then of its tests that changed significantly (score at least ``limits.min_jump``) the
+    one with the smallest common_change ratio names its excited joint if the ratio is at
+    most ``limits.common_change``. (Noise alone gives a test of score s a ratio of about
+    0.87/s, so a weakly changed test cannot look common.)
+
+    Parameters
+    ----------
+    joint_order : sequence of str
+    common : mapping of excited joint to {"ratio": common_change (None if undefined),
+        "score": test score}
+    n_sensors : int
+        Sensors behind the ratios (unrelated changes give √(1 − 1/n_sensors)).
+
+    Returns
+    -------
+    joint : str or None
+    confidence : float in [0, 1]
+        1 − ratio / (the next smallest ratio of the visit, else that of unrelated
+        changes).
+    ruled_out : bool
+        Every joint of the robot was excited, changed, and changed no sensor alike: the
+        change is in none of the drives (payload, tooling, structure?).
+    """
+    if not common or max(v["score"] for v in common.values()) < limits.alert:
+        return None, 0.0, False
+    changed = {j: float(v["ratio"]) for j, v in common.items()
+               if v["score"] >= limits.min_jump and v["ratio"] is not None
+               and np.isfinite(v["ratio"])}
+    if not changed:
+        return None, 0.0, False
+    ranked = sorted(changed, key=changed.get)
+    best = ranked[0]
+    if changed[best] > limits.common_change:
+        return None, 0.0, set(joint_order) <= set(changed)
+    ref = changed[ranked[1]] if len(ranked) > 1 else np.sqrt(1 - 1 / max(n_sensors, 2))
+    return best, float(np.clip(1 - changed[best] / max(ref, 1e-9), 0, 1)), False
+
+
 @dataclass(frozen=True)
 class Assessment:
     """The engine's verdict on one stored test.
@@ -267,11 +323,28 @@ class Assessment:
         return d["kind"] if d is not None and self.located_joint is not None else None
 
     @property
+    def common(self) -> dict:
+        """Per excited joint of the visit, its test's common_change ratio and score."""
+        return self.session.get("common_change") or {}
+
+    @property
+    def location_method(self) -> str:
+        """How the joint was (or would be) located: 'signature', 'common factor' or
+        'chain'."""
+        return self.session.get("located_by") or (
+            "signature" if self.diagnosis is not None else "chain")
+
+    @property
     def unrecognised_change(self) -> bool:
-        """The visit changed beyond the alert limit in a way no fault signature matches."""
+        """The visit changed beyond the alert limit in a way that points at no joint: no
+        fault signature matches, or (without a library) every joint was excited and none
+        of the tests changed every sensor alike."""
+        if self.session.get("score", self.score) < self.limits.alert:
+            return False
         d = self.diagnosis
-        return (d is not None and not d.get("recognised", True)
-                and self.session.get("score", self.score) >= self.limits.alert)
+        if d is not None:
+            return not d.get("recognised", True)
+        return bool(self.session.get("ruled_out"))
 
     @property
     def meaning(self) -> str:
@@ -296,7 +369,8 @@ class Assessment:
             "worst_indicator": list(self.worst_indicator), "jumps": dict(self.jumps),
             "trend": self.trend,
             "limits": {k: getattr(self.limits, k) for k in (
-                "alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump")},
+                "alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump",
+                "common_change")},
             "warnings": list(self.warnings), "session": self.session,
             "relative": self.relative,
             "fault_kind": self.fault_kind, "unrecognised_change": self.unrecognised_change,

@@ -292,3 +292,30 @@ def common_change(log_change: np.ndarray, weight: np.ndarray | None = None) -> n
         change = np.sum(w * np.abs(x) ** 2, axis=(-2, -1)) / total
         spread = np.sum(w * np.abs(x - mean) ** 2, axis=(-2, -1)) / total
         return np.sqrt(spread / change)
+
+
+def common_change_against(baseline: Baseline, f: np.ndarray, frf: np.ndarray,
+                          coherence: np.ndarray, band: tuple[float, float] | None = None
+                          ) -> float:
+    """:func:`common_change` of a test's ln|G| against its baseline's mean.
+
+    Lines are weighted by coherence over the baseline's line variance (the least-squares
+    weights of the common factor), so noisy lines count little.
+
+    Parameters
+    ----------
+    f : ndarray, shape (n_freq,) [Hz]
+    frf : ndarray, shape (n_sensors, n_freq), complex
+    coherence : ndarray, shape (n_sensors, n_freq)
+    band : (low, high) [Hz], optional
+        Default 1 Hz to 72 % of the highest line: below 1 Hz a sweep hardly excites the
+        structure, and near the top the anti-alias filter and aliasing rule (thesis §4.5.1;
+        45 Hz for the thesis's plan).
+    """
+    f = np.asarray(f, dtype=float)
+    low, high = band if band is not None else (1.0, 0.72 * float(f[-1]))
+    lines = (f >= low) & (f <= high)
+    dev = (_log_abs(frf) - baseline.log_mag_mean)[:, lines]
+    weight = (np.minimum(baseline.weight, np.asarray(coherence))
+              / baseline.log_mag_std ** 2)[:, lines]
+    return float(common_change(dev, weight))

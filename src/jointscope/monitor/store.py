@@ -29,10 +29,19 @@ from sqlalchemy.orm import Session
 
 from jointscope.analysis import TestResult
 from jointscope.errors import ConfigError, StoreError
-from jointscope.monitor.assess import LEVEL_TEXT, Assessment, Limits, level, locate, trend
+from jointscope.monitor.assess import (
+    LEVEL_TEXT,
+    Assessment,
+    Limits,
+    level,
+    locate,
+    locate_common,
+    trend,
+)
 from jointscope.monitor.baseline import (
     Baseline,
     build_baseline,
+    common_change_against,
     relative_indicators,
     score_test,
 )
@@ -465,15 +474,7 @@ class Store:
             tr = trend(days, [r[1] for r in history] + [score], limits)
             interval = float(np.median(np.diff(days))) if len(days) > 1 else 1.0
             lvl = level(score, limits, tr, test_interval=max(interval, 1e-9))
-            diagnosis = session.get("diagnosis")
-            if diagnosis is not None:  # the signature library of this robot model decides
-                # An unrecognised pattern is a change that looks like none of the joint
-                # faults (payload, tooling, structure): it alerts, but names no joint.
-                located = (diagnosis["joint"] if session["score"] >= limits.alert
-                           and diagnosis["recognised"] else None)
-                confidence = diagnosis["confidence"]
-            else:  # no library: the chain rule on the H/G scores
-                located, confidence = where.joint, where.confidence
+            located, confidence = self._locate(session, where, spec, limits, len(links))
             result = Assessment(
                 test=test_id, robot=test.robot_id, excited_joint=test.excited_joint,
                 recorded_at=_aware(test.recorded_at).isoformat(), level=lvl, score=score,
@@ -504,6 +505,34 @@ class Store:
                                 detail=json.dumps(result.to_dict())))
             return result
 
+    @staticmethod
+    def _locate(session: dict, where, spec: RobotSpec, limits: Limits,
+                n_sensors: int) -> tuple[str | None, float]:
+        """The located joint and its confidence; records in ``session`` how it was found."""
+        diagnosis = session.get("diagnosis")
+        if diagnosis is not None:  # the signature library of this robot model decides
+            # An unrecognised pattern is a change that looks like none of the joint
+            # faults (payload, tooling, structure): it alerts, but names no joint.
+            session["located_by"] = "signature"
+            located = (diagnosis["joint"] if session["score"] >= limits.alert
+                       and diagnosis["recognised"] else None)
+            return located, diagnosis["confidence"]
+        joint, confidence, ruled_out = locate_common(spec.joint_names, session["common_change"],
+                                                     limits, n_sensors)
+        if joint is not None or ruled_out:
+            session["located_by"] = "common factor"
+            session["ruled_out"] = ruled_out
+            return joint, confidence
+        # The visit's tests cannot decide: the chain rule on the H/G scores, unless it names
+        # a joint whose own test changed the sensors each in its own way.
+        session["located_by"] = "chain"
+        excluded = {j for j, v in session["common_change"].items()
+                    if v["score"] >= limits.min_jump and v["ratio"] is not None
+                    and v["ratio"] > limits.common_change}
+        if where.joint in excluded:
+            return None, 0.0
+        return where.joint, where.confidence
+
     def _session(self, s: Session, test: TestRow, f: np.ndarray, base: Baseline,
                  frf: np.ndarray, coh: np.ndarray, score: float, spec: RobotSpec) -> dict:
         """The maintenance visit this test belongs to: the robot's tests of other
@@ -520,18 +549,24 @@ class Store:
         features = {test.excited_joint: change_features(f, frf, coh, base, library.edges)
                     } if usable else {}
         tests, scores = [test.id], [score]
+        common = {test.excited_joint: {"ratio": _finite(common_change_against(base, f, frf, coh)),
+                                       "score": float(score)}}
         for other in others:
             found = self._baseline(s, other.robot_id, other.config_key)
-            if found is None or other.excited_joint in features:
+            if found is None or other.excited_joint in common:
                 continue
             o_base = found[1]
             _, o_ind, o_frf, o_htf, o_coh = self._test_arrays(s, other.id, list(o_base.sensors))
+            o_f = self._test_f(s, other.id)
             tests.append(other.id)
             scores.append(score_test(o_base, o_ind, o_frf, o_htf, o_coh).overall)
+            common[other.excited_joint] = {
+                "ratio": _finite(common_change_against(o_base, o_f, o_frf, o_coh)),
+                "score": float(scores[-1])}
             if usable and tuple(o_base.sensors) == library.sensors:
                 features[other.excited_joint] = change_features(
-                    self._test_f(s, other.id), o_frf, o_coh, o_base, library.edges)
-        out: dict = {"tests": tests, "score": float(np.nanmax(scores))}
+                    o_f, o_frf, o_coh, o_base, library.edges)
+        out: dict = {"tests": tests, "score": float(np.nanmax(scores)), "common_change": common}
         if usable and any(e in features for e in library.excitations):
             d = library.classify(features)
             out["diagnosis"] = {

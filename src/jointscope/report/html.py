@@ -166,12 +166,16 @@ def _trend_figure(render: _Figures, history: Sequence[Assessment], title: str) -
 
 
 def _chain_figure(render: _Figures, a: Assessment) -> dict:
-    how = ("located from the visit's change signature" if a.diagnosis is not None
-           else "located by the chain rule (most distal significant H/G rise)")
+    how = {"signature": "located from the visit's change signature",
+           "common factor": "located as the joint whose own test changed every sensor alike",
+           "chain": "located by the chain rule (most distal significant H/G rise)",
+           }[a.location_method]
+    ringed = (f"the joint {how} is ringed" if a.located_joint is not None
+              else "no joint is located")
     return render(a.plot(), "The chain from the base: each sensor coloured by its change score "
                             "(the larger of its FRF and H/G scores; green below alert, amber, "
-                            f"orange, red beyond emergency); the joint {how} is ringed; each "
-                            "joint shows the rise of the H/G score across it.")
+                            f"orange, red beyond emergency); {ringed}; each joint shows the "
+                            "rise of the H/G score across it.")
 
 
 def test_report(store: Store, test_id: int) -> str:
