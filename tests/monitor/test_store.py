@@ -276,3 +276,6 @@ def test_without_a_signature_library_the_common_factor_locates_the_joint(db_url,
             assert "sensors changed alike" in page
             assert ("a change in none of the drives" in page) is (joint is None)
             assert ("whose own test changed every sensor alike" in page) is (joint is not None)
+        status = {r["excited_joint"]: r for r in store.status("arm-7")}
+        assert status["elbow"]["located_by"] == "common factor"
+        assert status["elbow"]["unrecognised_change"] is True  # the last visit: payload

@@ -79,11 +79,12 @@ def relative_table():
 
 
 def test_shoulder_friction_changes_a_most_and_grows_with_level(relative_table):
-    """§4.6 in the baseline-relative form: at the low and moderate levels A's relative
-    mismatch (nearest the shoulder) is about twice C's (0.139 vs 0.069, 0.245 vs 0.141), and
-    A grows with the level. Above the healthy floors the rises are close, and at the high
-    level (4 N·m, the shoulder sticks 18 % of the time) C has caught up (0.451 both) — the
-    part of the finding that does not reproduce (validation.md)."""
+    """§4.6 in the baseline-relative form: A's relative mismatch grows with the level, and
+    at the low and moderate levels it is about twice C's (0.139 vs 0.069, 0.245 vs 0.141).
+    Above the healthy floors the rises are close, and at the high level (4 N·m, the shoulder
+    sticks 18 % of the time) C has caught up (0.451 both): which sensor's mismatch rises
+    most is set by its own FRF, since the fault changes every sensor by one factor (the
+    test below; method.md §8, validation.md)."""
     a = [relative_table[("shoulder_friction", lv)]["rel_rms_ratio:0-30"][0]
          for lv in (0.0, 1.0, 2.0, 4.0)]
     assert a == sorted(a) and a[-1] > 4 * a[0]

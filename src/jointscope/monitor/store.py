@@ -695,6 +695,7 @@ class Store:
                                 "worst_indicator": worst_indicator or None,
                                 "fault_kind": full.fault_kind,
                                 "unrecognised_change": full.unrecognised_change,
+                                "located_by": full.location_method,
                                 "to_alarm_days": a.to_alarm_days})
         return out
 
