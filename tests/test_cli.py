@@ -173,6 +173,12 @@ def test_demo_json(tmp_path):
     assert res.returncode == 0 and json.loads(res.stdout)["robots"][0]["robot"] == "twin-1"
     res = run("demo", "--out", str(tmp_path / "e"), "--fault", "wrist_wear")
     assert res.returncode == 2 and "--fault" in res.stderr
+    res = run("demo", "--out", str(tmp_path / "m"), "--weeks", "2", "--json", "--model-free",
+              "--no-report")
+    assert res.returncode == 0, res.stderr
+    weeks = json.loads(res.stdout)["weeks"]
+    assert weeks[-1]["located_joint"] == "elbow" and weeks[-1]["located_by"] == "common factor"
+    assert weeks[-1]["fault_kind"] is None
 
 
 @pytest.mark.parametrize(("kind", "suffix"), [("sweep", ".csv"), ("stepped", ".json"),

@@ -305,6 +305,10 @@ def demo(
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
     with_report: Annotated[bool, typer.Option("--report/--no-report", help="Write the robot "
                                               "report (report.html in --out).")] = True,
+    model_free: Annotated[bool, typer.Option(
+        "--model-free", help="Register the twin as a robot model without fault signatures: "
+        "the joint then comes from the test that changed every sensor alike, and no kind is "
+        "named (what any other robot gets).")] = False,
 ) -> None:
     """The maintenance workflow on the digital twin, end to end.
 
@@ -319,6 +323,8 @@ def demo(
       jointscope demo
 
       jointscope demo --fault elbow_backlash --weeks 8 --out backlash-demo
+
+      jointscope demo --model-free --out model-free-demo
     """
     from rich.live import Live
 
@@ -327,8 +333,9 @@ def demo(
     if fault not in GROWTH:
         raise ConfigError(f"--fault must be one of {', '.join(GROWTH)}, got {fault!r}")
     unit = "rad" if fault == "elbow_backlash" else "N·m"
+    how = ("; no fault signatures: located by the common factor" if model_free else "")
     table = Table(title=f"twin-1: {fault.replace('_', ' ')} growing weekly "
-                        f"(baseline: 5 healthy visits)", title_justify="left")
+                        f"(baseline: 5 healthy visits{how})", title_justify="left")
     for col in ("week", f"fault [{unit}]", "level", "score", "located joint", "kind",
                 "confidence", "days to alarm"):
         table.add_column(col, justify="right")
@@ -341,16 +348,16 @@ def demo(
                       "—" if to_alarm is None else ("now" if to_alarm == 0 else f"{to_alarm:.0f}"))
 
     if json_out:
-        rows = run_demo(out_dir, weeks=weeks, fault=fault)
+        rows = run_demo(out_dir, weeks=weeks, fault=fault, model_free=model_free)
         report = _demo_report(out_dir) if with_report else None
         out.print_json(json.dumps({"weeks": [{k: r[k] for k in (
-            "week", "fault_level", "level", "score", "located_joint", "fault_kind",
-            "confidence", "to_alarm_days", "tests")} for r in rows],
+            "week", "fault_level", "level", "score", "located_joint", "located_by",
+            "fault_kind", "confidence", "to_alarm_days", "tests")} for r in rows],
             "database": str(out_dir / "jointscope.db"),
             "report": None if report is None else str(report)}))
         return
     if _state["quiet"]:
-        rows = run_demo(out_dir, weeks=weeks, fault=fault)
+        rows = run_demo(out_dir, weeks=weeks, fault=fault, model_free=model_free)
         for r in rows:
             add_row(r)
         out.print(table)
@@ -360,7 +367,8 @@ def demo(
                 add_row(a)
                 live.refresh()
 
-            run_demo(out_dir, weeks=weeks, fault=fault, on_week=on_week)
+            run_demo(out_dir, weeks=weeks, fault=fault, on_week=on_week,
+                     model_free=model_free)
     report = _demo_report(out_dir) if with_report else None
     db_path = out_dir / "jointscope.db"
     _info("")

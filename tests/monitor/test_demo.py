@@ -47,3 +47,15 @@ def test_growing_elbow_backlash_is_located_at_the_elbow(tmp_path):
     rows = run_demo(tmp_path, weeks=10, fault="elbow_backlash")
     assert rows[-1]["level"] in ("H", "E")
     assert all(r["located_joint"] == "elbow" and r["fault_kind"] == "backlash" for r in rows)
+
+
+def test_model_free_demo_locates_by_the_common_factor(tmp_path):
+    """The twin registered as a model without signatures: growing elbow friction is still
+    put at the elbow in every alerting week, by the test that changed every sensor alike,
+    and no kind is claimed."""
+    rows = run_demo(tmp_path, weeks=6, fault="elbow_friction", model_free=True)
+    alerting = [r for r in rows if r["level"] != "O"]
+    assert len(alerting) >= 4
+    assert all(r["located_joint"] == "elbow" and r["located_by"] == "common factor"
+               for r in alerting)
+    assert all(r["fault_kind"] is None for r in rows)

@@ -28,14 +28,21 @@ START = datetime(2026, 1, 5, 8, tzinfo=UTC)
 GROWTH = {"shoulder_friction": 0.15, "elbow_friction": 0.065, "elbow_backlash": 1e-4}
 
 
+#: Robot model name of the demo's model-free variant: one jointscope has no signatures for.
+UNMODELLED = "unmodelled-2link"
+
+
 def run_demo(out_dir: Path, weeks: int = 12, fault: str = "elbow_friction",
              growth: float | None = None,
-             on_week: Callable[[dict], None] | None = None) -> list[dict]:
+             on_week: Callable[[dict], None] | None = None,
+             model_free: bool = False) -> list[dict]:
     """Five healthy baseline visits, then a visit a week while ``fault`` grows by ``growth``
     per week. A visit is two tests an hour apart, shoulder-excited then elbow-excited; both
     are ingested and assessed, and the second assessment combines the visit. Returns one
     row per week: the visit's level (the worse of its tests'), score, located joint and
-    fault kind, and the projected days to alarm (the sooner of its tests')."""
+    fault kind, and the projected days to alarm (the sooner of its tests'). ``model_free``
+    registers the twin under a robot model without fault signatures, so the joint comes
+    from the common factor (method.md §8) and no kind is named."""
     growth = GROWTH[fault] if growth is None else growth
     out_dir.mkdir(parents=True, exist_ok=True)
     db = out_dir / "jointscope.db"
@@ -44,7 +51,8 @@ def run_demo(out_dir: Path, weeks: int = 12, fault: str = "elbow_friction",
     store = Store(f"sqlite:///{db}")
     store.upgrade()
     if "twin-1" not in store.robot_ids():
-        store.add_robot(RobotSpec.from_dict(ROBOT))
+        store.add_robot(RobotSpec.from_dict({**ROBOT, "model": UNMODELLED} if model_free
+                                            else ROBOT))
     base = Scenario(name="demo", seed=1000).with_overrides(
         {"nuisance.parameter_scatter": 0.01, "nuisance.amplitude_jitter": 0.01})
     tmp = out_dir / "recordings"
@@ -79,6 +87,7 @@ def _weeks(store, base, ingest, weeks, fault, growth, on_week) -> list[dict]:
         row = {**last, "week": week, "fault_level": level_now,
                "level": max((a.level for a in visit), key=LEVELS.index),
                "score": last["session"]["score"], "fault_kind": visit[-1].fault_kind,
+               "located_by": visit[-1].location_method,
                "to_alarm_days": min(alarms) if alarms else None,
                "tests": [a.test for a in visit]}
         rows.append(row)
