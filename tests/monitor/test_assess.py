@@ -89,6 +89,10 @@ def test_locate_common_names_the_joint_whose_own_test_changed_every_sensor_alike
     assert locate_common(joints, weak, limits)[0] == "elbow"
     below = {"shoulder": {"ratio": 0.1, "score": 2.9}, "elbow": {"ratio": 0.8, "score": 2.0}}
     assert locate_common(joints, below, limits) == (None, 0.0, False)
+    # Early backlash (demo week 1): the elbow's own test changed alike but near the noise
+    # (0.48 at score 2.3); that does not rule the elbow out.
+    early = {"shoulder": {"ratio": 0.77, "score": 3.2}, "elbow": {"ratio": 0.48, "score": 2.3}}
+    assert locate_common(joints, early, limits) == (None, 0.0, False)
     alone = {"shoulder": {"ratio": 0.2, "score": 6.0}}
     joint, confidence, _ = locate_common(joints, alone, limits)
     assert joint == "shoulder" and confidence == pytest.approx(1 - 0.2 / np.sqrt(0.75))

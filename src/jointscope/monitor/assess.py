@@ -225,8 +225,9 @@ def locate_common(joint_order: Sequence[str], common: Mapping[str, Mapping[str, 
         1 − ratio / (the next smallest ratio of the visit, else that of unrelated
         changes).
     ruled_out : bool
-        Every joint of the robot was excited, changed, and changed no sensor alike: the
-        change is in none of the drives (payload, tooling, structure?).
+        Every joint of the robot was excited, its test changed beyond the alert limit, and
+        none changed the sensors alike: the change is in none of the drives (payload,
+        tooling, structure?).
     """
     if not common or max(v["score"] for v in common.values()) < limits.alert:
         return None, 0.0, False
@@ -238,7 +239,10 @@ def locate_common(joint_order: Sequence[str], common: Mapping[str, Mapping[str, 
     ranked = sorted(changed, key=changed.get)
     best = ranked[0]
     if changed[best] > limits.common_change:
-        return None, 0.0, set(joint_order) <= set(changed)
+        # Ruling a joint out takes a clear change: near the noise a common change looks
+        # unlike (noise alone gives about 0.87/score).
+        unlike = {j for j, v in common.items() if j in changed and v["score"] >= limits.alert}
+        return None, 0.0, set(joint_order) <= unlike
     ref = changed[ranked[1]] if len(ranked) > 1 else np.sqrt(1 - 1 / max(n_sensors, 2))
     return best, float(np.clip(1 - changed[best] / max(ref, 1e-9), 0, 1)), False
 

@@ -527,7 +527,7 @@ class Store:
         # a joint whose own test changed the sensors each in its own way.
         session["located_by"] = "chain"
         excluded = {j for j, v in session["common_change"].items()
-                    if v["score"] >= limits.min_jump and v["ratio"] is not None
+                    if v["score"] >= limits.alert and v["ratio"] is not None
                     and v["ratio"] > limits.common_change}
         if where.joint in excluded:
             return None, 0.0
