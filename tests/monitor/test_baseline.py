@@ -96,3 +96,26 @@ def test_common_change_weights_and_missing_lines():
     assert common_change(np.where([[0, 0, 1], [0, 0, 1]], np.nan, x)) == pytest.approx(0.0)
     assert np.isnan(common_change(np.full((2, 3), np.nan)))
     assert common_change(np.zeros((3, 2, 3)) + x).shape == (3,)
+
+
+def test_common_change_against_a_baseline_sees_a_shared_factor_through_the_noise():
+    """A test whose FRFs all changed by one factor (a 10 % stiffer, better damped drive seen
+    through both sensors) against one whose sensors changed differently; the healthy
+    scatter (σ = 0.05) is the noise floor: about 0.87/score for four sensors, here
+    √(1/2)/score for two."""
+    from jointscope.monitor.baseline import common_change_against
+
+    rng = np.random.default_rng(5)
+    base = build_baseline(SENSORS, NAMES, *draw(rng, 8))
+    factor = sdof_frf(F, 11.0, 0.12) / sdof_frf(F, 10.0, 0.1)  # common to both sensors
+    ind, frf, htf, coh = draw(rng, 1)
+    shared = common_change_against(base, F, frf[0] * factor, coh[0], band=(1.0, 25.0))
+    own = common_change_against(base, F, frf[0] * np.stack([factor, 1 / factor]), coh[0],
+                                band=(1.0, 25.0))
+    healthy = common_change_against(base, F, frf[0], coh[0], band=(1.0, 25.0))
+    score = score_test(base, ind[0], frf[0] * factor, htf[0], coh[0]).overall  # ≈ 4.7
+    assert shared == pytest.approx(np.sqrt(0.5) / score, rel=0.3)  # only the noise is unlike
+    assert own > 0.9  # opposite changes: about 1 for two sensors
+    assert healthy > 0.5  # noise alone is unlike
+    # The default band runs from 1 Hz to 72 % of the top line.
+    assert common_change_against(base, F, frf[0] * factor, coh[0]) < 0.2
