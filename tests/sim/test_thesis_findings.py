@@ -144,33 +144,38 @@ def test_a_fault_at_the_excited_joint_changes_every_sensor_by_one_factor(change_
 def test_stepped_sine_transmissibility_between_sensors_ignores_a_fault_at_the_excited_joint():
     """The common factor at its sharpest: stepped sines in steady state on the rig without
     other nonlinearity. Shoulder friction (1 N·m) changes every FRF by 18-20 % but the
-    ratio of any two sensors' responses by at most 0.4 % (what remains is the D/A's images:
-    the friction torque is not held over a control period like the command); friction
-    across the elbow changes the ratios as much as the FRFs (method.md §8)."""
+    ratio of any two sensors' responses by at most 0.4 % — what remains is sampling (the
+    friction torque is not held over a control period like the command): at a 500 Hz
+    control rate it is below 1e-4. Friction across the elbow changes the ratios as much as
+    the FRFs (method.md §8)."""
     import dataclasses
 
     from jointscope.sim.elements import Friction
     from jointscope.sim.twin import Test, linear_frf, run_test
     from tests.sim.test_arm import linear_robot
 
-    base, fs, n = linear_robot(), 125.0, 5000
+    base, fs = linear_robot(), 125.0
     shoulder = dataclasses.replace(base, shoulder=dataclasses.replace(
         base.shoulder, friction=Friction(1.0, None, 0.01, base.shoulder.friction.viscous)))
     elbow = dataclasses.replace(base, elbow=dataclasses.replace(
         base.elbow, joint_friction=Friction(0.4, None, 0.01, 0.0)))
 
-    def changes(robot):
+    def changes(robot, rate=fs, substeps=32):
+        test = Test("shoulder", sample_rate=rate, substeps=substeps)
+        n, m = int(40 * rate), int(10.24 * rate)  # 40 s, the last 10.24 s analysed
         out = []
-        for f0 in (1.953125, 7.03125, 17.1875, 27.34375):  # whole cycles in 1280 samples
-            u = 0.5 * np.sin(2 * np.pi * f0 * np.arange(n) / fs)
-            y = np.fft.rfft(run_test(robot, Test("shoulder"), u).sensors[:, -1280:], axis=-1)
-            g = y[:, round(f0 * 1280 / fs)] / np.fft.rfft(u[-1280:])[round(f0 * 1280 / fs)]
-            truth = linear_frf(base, Test("shoulder"), np.array([f0]))[:, 0]
+        for f0 in (1.953125, 7.03125, 17.1875, 27.34375):  # whole cycles in 10.24 s
+            u = 0.5 * np.sin(2 * np.pi * f0 * np.arange(n) / rate)
+            y = np.fft.rfft(run_test(robot, test, u).sensors[:, -m:], axis=-1)
+            g = y[:, round(f0 * m / rate)] / np.fft.rfft(u[-m:])[round(f0 * m / rate)]
+            truth = linear_frf(base, test, np.array([f0]))[:, 0]
             out.append((np.abs(np.log(g / truth)),
                         np.abs(np.log((g / g[0]) / (truth / truth[0])))[1:]))
         return np.array([c for c, _ in out]), np.array([r for _, r in out])
 
     change, ratio = changes(shoulder)
     assert change.min() > 0.15 and ratio.max() < 0.005
+    _, ratio = changes(shoulder, rate=500.0, substeps=8)
+    assert ratio.max() < 1e-4
     change, ratio = changes(elbow)
     assert ratio.max() > 0.15 and ratio.max() > 0.8 * change.max()
