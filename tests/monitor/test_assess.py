@@ -98,6 +98,10 @@ def test_locate_common_names_the_joint_whose_own_test_changed_every_sensor_alike
     assert joint == "shoulder" and confidence == pytest.approx(1 - 0.2 / np.sqrt(0.75))
     assert locate_common(joints, {"elbow": {"ratio": None, "score": 9.0}}, limits) == (
         None, 0.0, False)
+    assert locate_common(joints, {"elbow": {"ratio": 0.1, "score": None},
+                                  "shoulder": {"ratio": 0.8, "score": 5.0}}, limits) == (
+        None, 0.0, False)
+    assert locate_common(joints, {}, limits) == (None, 0.0, False)
     assert locate_common(joints, elbow, Limits(common_change=0.1)) == (None, 0.0, True)
 
 

@@ -213,8 +213,8 @@ def locate_common(joint_order: Sequence[str], common: Mapping[str, Mapping[str, 
     Parameters
     ----------
     joint_order : sequence of str
-    common : mapping of excited joint to {"ratio": common_change (None if undefined),
-        "score": test score}
+    common : mapping of excited joint to {"ratio": common_change, "score": test score}
+        (either None where undefined)
     n_sensors : int
         Sensors behind the ratios (unrelated changes give √(1 − 1/n_sensors)).
 
@@ -229,10 +229,12 @@ def locate_common(joint_order: Sequence[str], common: Mapping[str, Mapping[str, 
         none changed the sensors alike: the change is in none of the drives (payload,
         tooling, structure?).
     """
-    if not common or max(v["score"] for v in common.values()) < limits.alert:
+    scores = {j: v["score"] if v["score"] is not None and np.isfinite(v["score"]) else 0.0
+              for j, v in common.items()}
+    if not common or max(scores.values()) < limits.alert:
         return None, 0.0, False
     changed = {j: float(v["ratio"]) for j, v in common.items()
-               if v["score"] >= limits.min_jump and v["ratio"] is not None
+               if scores[j] >= limits.min_jump and v["ratio"] is not None
                and np.isfinite(v["ratio"])}
     if not changed:
         return None, 0.0, False
@@ -241,7 +243,7 @@ def locate_common(joint_order: Sequence[str], common: Mapping[str, Mapping[str, 
     if changed[best] > limits.common_change:
         # Ruling a joint out takes a clear change: near the noise a common change looks
         # unlike (noise alone gives about 0.87/score).
-        unlike = {j for j, v in common.items() if j in changed and v["score"] >= limits.alert}
+        unlike = {j for j in changed if scores[j] >= limits.alert}
         return None, 0.0, set(joint_order) <= unlike
     ref = changed[ranked[1]] if len(ranked) > 1 else np.sqrt(1 - 1 / max(n_sensors, 2))
     return best, float(np.clip(1 - changed[best] / max(ref, 1e-9), 0, 1)), False

@@ -527,7 +527,7 @@ class Store:
         # a joint whose own test changed the sensors each in its own way.
         session["located_by"] = "chain"
         excluded = {j for j, v in session["common_change"].items()
-                    if v["score"] >= limits.alert and v["ratio"] is not None
+                    if (v["score"] or 0.0) >= limits.alert and v["ratio"] is not None
                     and v["ratio"] > limits.common_change}
         if where.joint in excluded:
             return None, 0.0
@@ -550,7 +550,7 @@ class Store:
                     } if usable else {}
         tests, scores = [test.id], [score]
         common = {test.excited_joint: {"ratio": _finite(common_change_against(base, f, frf, coh)),
-                                       "score": float(score)}}
+                                       "score": _finite(score)}}
         for other in others:
             found = self._baseline(s, other.robot_id, other.config_key)
             if found is None or other.excited_joint in common:
@@ -562,7 +562,7 @@ class Store:
             scores.append(score_test(o_base, o_ind, o_frf, o_htf, o_coh).overall)
             common[other.excited_joint] = {
                 "ratio": _finite(common_change_against(o_base, o_f, o_frf, o_coh)),
-                "score": float(scores[-1])}
+                "score": _finite(scores[-1])}
             if usable and tuple(o_base.sensors) == library.sensors:
                 features[other.excited_joint] = change_features(
                     o_f, o_frf, o_coh, o_base, library.edges)
