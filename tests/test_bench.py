@@ -59,6 +59,29 @@ def test_reduced_suite_meets_the_targets(reduced_rows):
     assert sum(thesis) / len(thesis) < 0.8
 
 
+def test_reduced_suite_without_signatures_locates_by_the_common_factor():
+    """The same fleet registered under a model without signatures: the joint of every
+    moderate and high fault from the common factor (and the chain rule), no kind, and the
+    non-fault changes named no joint."""
+    import dataclasses
+
+    rows = run(dataclasses.replace(Suite.reduced(), model_free=True))
+    m = metrics(rows)
+    json.dumps(m)
+    assert m["targets"]["all_met"], [k for k, v in m["targets"]["checks"].items() if not v]
+    for fault, entry in m["faults"].items():
+        for sev in ("moderate", "high"):
+            e = entry[sev]
+            assert e["localisation"] == 1.0 and e["classification"] is None, (fault, sev)
+    assert not any(k.endswith(":classification") for k in m["targets"]["checks"])
+    for name, c in m["changes"].items():
+        assert c["alerted"] == 1.0 and c["named_a_joint_fault"] == 0.0, name
+        assert c["similarity_max"] is None
+    assessed = [r["assessment"] for r in rows if r["assessment"] is not None]
+    assert all("diagnosis" not in a["session"] for a in assessed)
+    assert {a["session"]["located_by"] for a in assessed} <= {"common factor", "chain"}
+
+
 def test_every_rest_test_was_assessed_with_its_visit(reduced_rows):
     assessed = [r for r in reduced_rows if r["role"] != "baseline"]
     assert all(r["assessment"] is not None for r in assessed)

@@ -830,6 +830,9 @@ def bench_detection(
                                          "comma-separated.")] = "shoulder,elbow",
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Write the metrics as "
                                                 "JSON to this file.")] = None,
+    model_free: Annotated[bool, typer.Option(
+        "--model-free", help="Register the robots under a model without fault signatures: "
+        "localisation by the common factor and the chain rule, no kind.")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
 ) -> None:
     """Detection quality: a fleet of twin robots with friction and backlash at three
@@ -843,6 +846,8 @@ def bench_detection(
       jointscope bench detection
 
       jointscope bench detection --reduced --json
+
+      jointscope bench detection --model-free --excited shoulder
     """
     import dataclasses
     import time
@@ -857,7 +862,7 @@ def bench_detection(
     joints = tuple(j.strip() for j in excited.split(",") if j.strip())
     if not joints or any(j not in ("shoulder", "elbow") for j in joints):
         raise ConfigError(f"--excited takes shoulder and/or elbow, got {excited!r}")
-    suite = dataclasses.replace(suite, excitations=joints)
+    suite = dataclasses.replace(suite, excitations=joints, model_free=model_free)
     start = time.perf_counter()
     with _progress(hidden=json_out) as progress:
         task = progress.add_task("simulating, ingesting, assessing", total=suite.n_tests)
@@ -898,7 +903,8 @@ def _print_detection(m: dict) -> None:
             t = e["thesis"]
             table.add_row(short.get(fault, fault), sev, f"{e['auroc']:.3f}",
                           pct(e["detection"]), pct(e["localisation"]),
-                          pct(e["classification"]),
+                          pct(e["classification"]) if e["classification"] is not None
+                          else "n/a",
                           f"{pct(e.get('localisation_common'))}, "
                           f"{pct(e.get('localisation_common_detected'))}",
                           "—" if t is None else
@@ -915,9 +921,10 @@ def _print_detection(m: dict) -> None:
                   f"{'—' if thesis is None else f'{thesis:.2f}'}), pooled {sp['pooled']:.3f}")
     for name, c in m.get("changes", {}).items():
         out.print(f"{name.replace('_', ' ')} (not a joint fault): alerted {pct(c['alerted'])}, "
-                  f"named a joint fault {pct(c['named_a_joint_fault'])} (best similarity "
-                  f"{c['similarity_max']:.2f}; by the common factor "
-                  f"{pct(c.get('named_a_joint_common'))})")
+                  f"named a joint fault {pct(c['named_a_joint_fault'])} ("
+                  + ("" if c["similarity_max"] is None
+                     else f"best similarity {c['similarity_max']:.2f}; ")
+                  + f"by the common factor {pct(c.get('named_a_joint_common'))})")
     missed = [k for k, v in m["targets"]["checks"].items() if not v]
     out.print("targets: all met" if not missed else f"targets missed: {', '.join(missed)}")
 

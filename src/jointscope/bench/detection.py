@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from jointscope.monitor.assess import Limits, locate_common
+from jointscope.monitor.signatures import UNMODELLED
 from jointscope.sim.arm import ArmParams
 from jointscope.sim.scenario import Nuisance, Scenario
 
@@ -90,6 +91,9 @@ class Suite:
     severities: Mapping[str, Mapping[str, float]] = field(
         default_factory=lambda: SEVERITY_SHARES)
     changes: tuple[str, ...] = tuple(NONFAULT_CHANGES)  # one visit each per robot
+    #: Register the robots under a model without fault signatures: the engine then locates
+    #: by the common factor (and the chain rule), and names no kind.
+    model_free: bool = False
 
     @classmethod
     def reduced(cls) -> Suite:
@@ -202,9 +206,10 @@ def run(suite: Suite, *, workers: int | None = None, db_url: str | None = None,
         store = Store(url)
         store.upgrade()
         try:
+            spec = {**ROBOT_SPEC, "model": UNMODELLED} if suite.model_free else ROBOT_SPEC
             for r in range(suite.n_robots):
                 store.add_robot(RobotSpec.from_dict({"id": Case(r, "", "", 0).robot_id,
-                                                     **ROBOT_SPEC}))
+                                                     **spec}))
             return _ingest_all(store, suite, todo, workers, tmp, on_test)
         finally:
             store.close()
@@ -366,9 +371,12 @@ def sessions_of(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             "severity": tests[0]["severity"], "role": tests[0]["role"],
             "score": float(a["session"].get("score", a["score"])),
             "located_joint": a["located_joint"],
-            # What the engine would name: the diagnosis when its pattern is recognised.
-            "candidate_joint": diagnosis.get("joint") if diagnosis.get("recognised") else None,
+            # What the engine would name: the diagnosis when its pattern is recognised;
+            # without a library, the joint it located.
+            "candidate_joint": (diagnosis.get("joint") if diagnosis.get("recognised") else None)
+            if diagnosis else a["located_joint"],
             "kind": diagnosis.get("kind") if diagnosis.get("recognised") else None,
+            "has_kind": bool(diagnosis),
             # What the engine would name without the signature library (method.md §8).
             "common_joint": locate_common(JOINTS, a["session"].get("common_change") or {},
                                           Limits())[0],
@@ -420,7 +428,8 @@ def metrics(rows: Sequence[Mapping[str, Any]], alert: float = 3.0) -> dict[str, 
                 "localisation": float(np.mean(located)),
                 "localisation_detected": float(np.mean(located[detected])) if detected.any()
                 else None,
-                "classification": float(np.mean([x["kind"] == FAULT_KIND[fault] for x in pos])),
+                "classification": float(np.mean([x["kind"] == FAULT_KIND[fault] for x in pos]))
+                if any(x["has_kind"] for x in pos) else None,  # None: no signature library
                 "localisation_common": float(np.mean(common)),
                 "localisation_common_detected": float(np.mean(common[detected]))
                 if detected.any() else None,
@@ -460,7 +469,8 @@ def metrics(rows: Sequence[Mapping[str, Any]], alert: float = 3.0) -> dict[str, 
                                                       for x in mine])),
                 "named_a_joint_common": float(np.mean([x["common_joint"] is not None
                                                        for x in mine])),
-                "similarity_max": float(max(x["similarity"] for x in mine)),
+                "similarity_max": max((float(x["similarity"]) for x in mine
+                                       if x["similarity"] is not None), default=None),
                 "score_median": float(np.median([x["score"] for x in mine]))}
     out["targets"] = _check_targets(out)
     return out
@@ -478,6 +488,8 @@ def _check_targets(m: Mapping[str, Any]) -> dict[str, Any]:
                 continue
             e = entry[sev]
             for name in ("detection", "localisation", "classification"):
+                if name == "classification" and e[name] is None:
+                    continue  # without a signature library no kind is named
                 checks[f"{fault}:{sev}:{name}"] = ok(name, e[name])
         checks[f"{fault}:spearman"] = ok("spearman", entry["spearman"]["per_robot_mean"])
     return {"all_met": all(checks.values()), "checks": checks}

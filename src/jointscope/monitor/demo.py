@@ -9,6 +9,7 @@ from pathlib import Path
 from jointscope import io
 from jointscope.analysis import analyze
 from jointscope.monitor.assess import LEVELS
+from jointscope.monitor.signatures import UNMODELLED
 from jointscope.monitor.store import Store
 from jointscope.robot import RobotSpec
 from jointscope.sim.scenario import Scenario
@@ -26,10 +27,6 @@ START = datetime(2026, 1, 5, 8, tzinfo=UTC)
 
 #: Weekly growth of each fault in the demo [N·m or rad].
 GROWTH = {"shoulder_friction": 0.15, "elbow_friction": 0.065, "elbow_backlash": 1e-4}
-
-
-#: Robot model name of the demo's model-free variant: one jointscope has no signatures for.
-UNMODELLED = "unmodelled-2link"
 
 
 def run_demo(out_dir: Path, weeks: int = 12, fault: str = "elbow_friction",

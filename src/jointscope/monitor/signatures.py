@@ -206,6 +206,11 @@ def build_library(model: str, sensors: Sequence[str], excitations: Sequence[str]
                             n_sessions=min(len(v) for v in classes.values()))
 
 
+#: A robot model name with no shipped library: the twin registered as a robot jointscope
+#: has no model of (``demo --model-free``, ``bench detection --model-free``).
+UNMODELLED = "unmodelled-2link"
+
+
 @lru_cache(maxsize=8)
 def builtin_library(model: str) -> SignatureLibrary | None:
     """The shipped library of a robot model, or None (read once per process)."""
