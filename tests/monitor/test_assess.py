@@ -72,37 +72,38 @@ def test_limits_are_checked():
 def test_locate_common_names_the_joint_whose_own_test_changed_every_sensor_alike():
     limits = Limits()
     joints = ["shoulder", "elbow"]
+
+    def brief(common, lim=limits):
+        loc = locate_common(joints, common, lim)
+        return loc.joint, loc.ruled_out, set(loc.excluded)
+
     # Benchmark medians (validation.md): shoulder friction, elbow friction, a payload change.
     shoulder = {"shoulder": {"ratio": 0.08, "score": 9.2}, "elbow": {"ratio": 0.81, "score": 4.3}}
     elbow = {"shoulder": {"ratio": 0.58, "score": 4.4}, "elbow": {"ratio": 0.16, "score": 3.2}}
     payload = {"shoulder": {"ratio": 0.80, "score": 5.1}, "elbow": {"ratio": 0.71, "score": 4.8}}
-    joint, confidence, ruled_out = locate_common(joints, shoulder, limits)
-    assert (joint, ruled_out) == ("shoulder", False)
-    assert confidence == pytest.approx(1 - 0.08 / 0.81)
-    assert locate_common(joints, elbow, limits)[0] == "elbow"
-    assert locate_common(joints, payload, limits) == (None, 0.0, True)
+    assert brief(shoulder) == ("shoulder", False, {"elbow"})
+    assert locate_common(joints, shoulder, limits).confidence == pytest.approx(1 - 0.08 / 0.81)
+    assert brief(elbow) == ("elbow", False, {"shoulder"})
+    assert brief(payload) == (None, True, {"shoulder", "elbow"})
     # A test that hardly changed carries no evidence; a visit below the alert limit names
     # no joint; one joint's test alone cannot rule out every joint.
     quiet = {"shoulder": {"ratio": 0.05, "score": 1.1}, "elbow": {"ratio": 0.8, "score": 4.0}}
-    assert locate_common(joints, quiet, limits) == (None, 0.0, False)
+    assert brief(quiet) == (None, False, {"elbow"})
     weak = {"shoulder": {"ratio": 0.69, "score": 4.5}, "elbow": {"ratio": 0.16, "score": 2.9}}
-    assert locate_common(joints, weak, limits)[0] == "elbow"
+    assert brief(weak)[0] == "elbow"
     below = {"shoulder": {"ratio": 0.1, "score": 2.9}, "elbow": {"ratio": 0.8, "score": 2.0}}
-    assert locate_common(joints, below, limits) == (None, 0.0, False)
+    assert brief(below) == (None, False, set())
     # Early backlash (demo week 1): the elbow's own test changed alike but near the noise
-    # (0.48 at score 2.3); that does not rule the elbow out.
+    # (0.48 at score 2.3); that does not clear the elbow.
     early = {"shoulder": {"ratio": 0.77, "score": 3.2}, "elbow": {"ratio": 0.48, "score": 2.3}}
-    assert locate_common(joints, early, limits) == (None, 0.0, False)
-    alone = {"shoulder": {"ratio": 0.2, "score": 6.0}}
-    joint, confidence, _ = locate_common(joints, alone, limits)
-    assert joint == "shoulder" and confidence == pytest.approx(1 - 0.2 / np.sqrt(0.75))
-    assert locate_common(joints, {"elbow": {"ratio": None, "score": 9.0}}, limits) == (
-        None, 0.0, False)
-    assert locate_common(joints, {"elbow": {"ratio": 0.1, "score": None},
-                                  "shoulder": {"ratio": 0.8, "score": 5.0}}, limits) == (
-        None, 0.0, False)
-    assert locate_common(joints, {}, limits) == (None, 0.0, False)
-    assert locate_common(joints, elbow, Limits(common_change=0.1)) == (None, 0.0, True)
+    assert brief(early) == (None, False, {"shoulder"})
+    alone = locate_common(joints, {"shoulder": {"ratio": 0.2, "score": 6.0}}, limits)
+    assert alone.joint == "shoulder" and alone.confidence == pytest.approx(1 - 0.2 / np.sqrt(0.75))
+    assert brief({"elbow": {"ratio": None, "score": 9.0}}) == (None, False, set())
+    assert brief({"elbow": {"ratio": 0.1, "score": None},
+                  "shoulder": {"ratio": 0.8, "score": 5.0}}) == (None, False, {"shoulder"})
+    assert brief({}) == (None, False, set())
+    assert brief(elbow, Limits(common_change=0.1)) == (None, True, {"shoulder", "elbow"})
 
 
 def test_common_change_limit_is_checked():

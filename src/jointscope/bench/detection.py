@@ -379,7 +379,7 @@ def sessions_of(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             "has_kind": bool(diagnosis),
             # What the engine would name without the signature library (method.md §8).
             "common_joint": locate_common(JOINTS, a["session"].get("common_change") or {},
-                                          Limits())[0],
+                                          Limits()).joint,
             "similarity": diagnosis.get("similarity"),
             "levels": [t["assessment"]["level"] for t in tests],
             "thesis_score": thesis.get("A", float("nan")),

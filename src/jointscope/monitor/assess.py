@@ -199,16 +199,29 @@ def locate(
     return Location(joint=best, jumps=jumps, confidence=jumps[best] / positive)
 
 
+@dataclass(frozen=True)
+class CommonLocation:
+    """What the visit's tests say by the common factor."""
+
+    joint: str | None  # the joint whose own test changed every sensor alike, if any
+    confidence: float  # in [0, 1]
+    #: Joints cleared: their own test changed beyond the alert limit and not alike.
+    excluded: frozenset[str]
+    #: Every joint cleared: the change is in none of the drives (payload, tooling, …?).
+    ruled_out: bool
+
+
 def locate_common(joint_order: Sequence[str], common: Mapping[str, Mapping[str, float]],
-                  limits: Limits, n_sensors: int = 4) -> tuple[str | None, float, bool]:
+                  limits: Limits, n_sensors: int = 4) -> CommonLocation:
     """Locate a fault from the visit's tests without a robot model (method.md §8).
 
     A fault in a joint's drive changes every sensor alike in the test that excites that
     joint, and each sensor differently in the others. If the visit reaches the alert limit,
     then of its tests that changed significantly (score at least ``limits.min_jump``) the
     one with the smallest common_change ratio names its excited joint if the ratio is at
-    most ``limits.common_change``. (Noise alone gives a test of score s a ratio of about
-    0.87/s, so a weakly changed test cannot look common.)
+    most ``limits.common_change``. Clearing a joint takes more: its test must have changed
+    beyond the alert limit, since noise alone gives a test of score s a ratio of about
+    0.87/s and a weak common change looks unlike.
 
     Parameters
     ----------
@@ -220,33 +233,29 @@ def locate_common(joint_order: Sequence[str], common: Mapping[str, Mapping[str, 
 
     Returns
     -------
-    joint : str or None
-    confidence : float in [0, 1]
-        1 − ratio / (the next smallest ratio of the visit, else that of unrelated
-        changes).
-    ruled_out : bool
-        Every joint of the robot was excited, its test changed beyond the alert limit, and
-        none changed the sensors alike: the change is in none of the drives (payload,
-        tooling, structure?).
+    CommonLocation
+        Its confidence is 1 − ratio / (the next smallest ratio of the visit, else that of
+        unrelated changes).
     """
     scores = {j: v["score"] if v["score"] is not None and np.isfinite(v["score"]) else 0.0
               for j, v in common.items()}
+    ratios = {j: float(v["ratio"]) for j, v in common.items()
+              if v["ratio"] is not None and np.isfinite(v["ratio"])}
+    excluded = frozenset(j for j, r in ratios.items()
+                         if scores[j] >= limits.alert and r > limits.common_change)
+    nothing = CommonLocation(None, 0.0, excluded, set(joint_order) <= excluded)
     if not common or max(scores.values()) < limits.alert:
-        return None, 0.0, False
-    changed = {j: float(v["ratio"]) for j, v in common.items()
-               if scores[j] >= limits.min_jump and v["ratio"] is not None
-               and np.isfinite(v["ratio"])}
+        return CommonLocation(None, 0.0, frozenset(), False)
+    changed = {j: r for j, r in ratios.items() if scores[j] >= limits.min_jump}
     if not changed:
-        return None, 0.0, False
+        return nothing
     ranked = sorted(changed, key=changed.get)
     best = ranked[0]
     if changed[best] > limits.common_change:
-        # Ruling a joint out takes a clear change: near the noise a common change looks
-        # unlike (noise alone gives about 0.87/score).
-        unlike = {j for j in changed if scores[j] >= limits.alert}
-        return None, 0.0, set(joint_order) <= unlike
+        return nothing
     ref = changed[ranked[1]] if len(ranked) > 1 else np.sqrt(1 - 1 / max(n_sensors, 2))
-    return best, float(np.clip(1 - changed[best] / max(ref, 1e-9), 0, 1)), False
+    confidence = float(np.clip(1 - changed[best] / max(ref, 1e-9), 0, 1))
+    return CommonLocation(best, confidence, excluded, False)
 
 
 @dataclass(frozen=True)

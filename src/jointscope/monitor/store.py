@@ -517,19 +517,15 @@ class Store:
             located = (diagnosis["joint"] if session["score"] >= limits.alert
                        and diagnosis["recognised"] else None)
             return located, diagnosis["confidence"]
-        joint, confidence, ruled_out = locate_common(spec.joint_names, session["common_change"],
-                                                     limits, n_sensors)
-        if joint is not None or ruled_out:
+        common = locate_common(spec.joint_names, session["common_change"], limits, n_sensors)
+        if common.joint is not None or common.ruled_out:
             session["located_by"] = "common factor"
-            session["ruled_out"] = ruled_out
-            return joint, confidence
+            session["ruled_out"] = common.ruled_out
+            return common.joint, common.confidence
         # The visit's tests cannot decide: the chain rule on the H/G scores, unless it names
-        # a joint whose own test changed the sensors each in its own way.
+        # a joint whose own test cleared it.
         session["located_by"] = "chain"
-        excluded = {j for j, v in session["common_change"].items()
-                    if (v["score"] or 0.0) >= limits.alert and v["ratio"] is not None
-                    and v["ratio"] > limits.common_change}
-        if where.joint in excluded:
+        if where.joint in common.excluded:
             return None, 0.0
         return where.joint, where.confidence
 
