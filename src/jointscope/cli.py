@@ -45,6 +45,21 @@ err = Console(stderr=True)
 _state = {"quiet": False}
 
 
+def _flag(*names: str, help: str) -> Any:
+    """A boolean option. (Typer 0.29 prints "<bool>" beside every flag unless told not to.)"""
+    return typer.Option(*names, help=help, metavar="")
+
+
+JsonOption = Annotated[bool, _flag("--json", help="Print JSON for scripts.")]
+
+DbOption = Annotated[
+    str | None,
+    typer.Option("--db", envvar="JOINTSCOPE_DB",
+                 help="Database URL (default sqlite:///jointscope.db), e.g. "
+                      "postgresql+psycopg://user@host/db."),
+]
+
+
 def _info(message: str) -> None:
     if not _state["quiet"]:
         out.print(message, markup=False, highlight=False, soft_wrap=True)
@@ -112,9 +127,9 @@ def _load_plan(plan_file: Path | None, overrides: list[str] | None):
 
 @app.callback()
 def _root(
-    verbose: Annotated[bool, typer.Option("--verbose", "-v",
+    verbose: Annotated[bool, _flag("--verbose", "-v",
                                           help="Log what is being done (to stderr).")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars, warnings "
+    quiet: Annotated[bool, _flag("--quiet", "-q", help="No progress bars, warnings "
                                         "or notes; results and errors only.")] = False,
 ) -> None:
     """Global options."""
@@ -128,7 +143,7 @@ def _root(
 
 @app.command()
 def version(
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Print the version."""
     if json_out:
@@ -182,7 +197,7 @@ def _read_input(file: Path, sample_rate: float | None, roles: str | None,
 @friendly_errors
 def analyze(
     file: Annotated[Path, typer.Argument(help="Recording: .h5 (native) or a plain table.")],
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
     plan_file: Annotated[
         Path | None, typer.Option("--plan", help="Test plan TOML (default: thesis plan).")
     ] = None,
@@ -257,7 +272,7 @@ def simulate(
     repeat: Annotated[
         int, typer.Option("--repeat", min=1, help="Write N recordings with successive seeds.")
     ] = 1,
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Simulate excitation tests on the digital twin of the two-link arm.
 
@@ -302,10 +317,10 @@ def demo(
                                        "baseline.")] = 12,
     fault: Annotated[str, typer.Option("--fault", help="elbow_friction, shoulder_friction or "
                                        "elbow_backlash.")] = "elbow_friction",
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
-    with_report: Annotated[bool, typer.Option("--report/--no-report", help="Write the robot "
+    json_out: JsonOption = False,
+    with_report: Annotated[bool, _flag("--report/--no-report", help="Write the robot "
                                               "report (report.html in --out).")] = True,
-    model_free: Annotated[bool, typer.Option(
+    model_free: Annotated[bool, _flag(
         "--model-free", help="Register the twin as a robot model without fault signatures: "
         "the joint then comes from the test that changed every sensor alike, and no kind is "
         "named (what any other robot gets).")] = False,
@@ -414,7 +429,7 @@ def excitation(
     seed: Annotated[int, typer.Option("--seed", help="Noise: random seed.")] = 0,
     nperseg: Annotated[int, typer.Option("--nperseg", help="Block length the check assumes.")
                        ] = 512,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the check as JSON.")] = False,
+    json_out: Annotated[bool, _flag("--json", help="Print the check as JSON.")] = False,
 ) -> None:
     """Write the excitation table a robot controller plays, and check its spectrum.
 
@@ -474,12 +489,7 @@ robot_app = typer.Typer(help="Robots known to the maintenance database.", no_arg
 app.add_typer(db_app, name="db")
 app.add_typer(robot_app, name="robot")
 
-DbOption = Annotated[
-    str | None,
-    typer.Option("--db", envvar="JOINTSCOPE_DB",
-                 help="Database URL (default sqlite:///jointscope.db), e.g. "
-                      "postgresql+psycopg://user@host/db."),
-]
+
 
 
 def _store(db: str | None):
@@ -495,7 +505,7 @@ def _store(db: str | None):
 @friendly_errors
 def db_upgrade(
     db: DbOption = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Create the database or migrate it to this version's schema.
 
@@ -516,7 +526,7 @@ def db_upgrade(
 def robot_add(
     spec_file: Annotated[Path, typer.Argument(help="Robot spec TOML (see examples/).")],
     db: DbOption = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Register a robot: joints in chain order, sensors on the links.
 
@@ -537,7 +547,7 @@ def robot_add(
 @friendly_errors
 def robot_list(
     db: DbOption = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
 ) -> None:
     """The registered robots with their joints, sensors and number of tests."""
     store = _store(db)
@@ -570,7 +580,7 @@ def ingest(
                            "baseline yet (its healthy tests).")
     ] = False,
     db: DbOption = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Analyse recordings, store them (each in one transaction) and assess them.
 
@@ -634,7 +644,7 @@ def baseline_set(
         str | None, typer.Option("--tests", help="Comma-separated test ids instead.")
     ] = None,
     db: DbOption = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Make the baseline from healthy tests of one configuration (default: the last 5).
 
@@ -659,7 +669,7 @@ def baseline_set(
 def status(
     robot: Annotated[str | None, typer.Argument(help="Robot id (default: all).")] = None,
     db: DbOption = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Condition of each robot and excited joint: level, located joint and fault kind, worst
     sensor and its worst indicator, projected days to alarm.
@@ -702,7 +712,7 @@ def history(
         str, typer.Option("--indicator", help="Indicator key, e.g. rms_ratio:0-30.")
     ] = "rms_ratio:0-30",
     db: DbOption = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
 ) -> None:
     """One indicator at one sensor over the robot's tests, with its z-score against each
     test's baseline and the trend of |z| towards the alert and alarm limits.
@@ -760,7 +770,7 @@ def report(
     mapping_file: Annotated[
         Path | None, typer.Option("--mapping", help="ROS 2 MCAP channel mapping TOML.")
     ] = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Write a self-contained HTML report (figures inline; opens with no network).
 
@@ -820,7 +830,7 @@ app.add_typer(bench_app, name="bench")
 @bench_app.command("detection")
 @friendly_errors
 def bench_detection(
-    reduced: Annotated[bool, typer.Option("--reduced", help="3 robots, 2 held-out healthy "
+    reduced: Annotated[bool, _flag("--reduced", help="3 robots, 2 held-out healthy "
                                           "visits each (about 15 s; what CI runs).")] = False,
     robots: Annotated[int | None, typer.Option("--robots", min=2, help="Robots in the fleet "
                                                "(default 12).")] = None,
@@ -830,10 +840,10 @@ def bench_detection(
                                          "comma-separated.")] = "shoulder,elbow",
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Write the metrics as "
                                                 "JSON to this file.")] = None,
-    model_free: Annotated[bool, typer.Option(
+    model_free: Annotated[bool, _flag(
         "--model-free", help="Register the robots under a model without fault signatures: "
         "localisation by the common factor and the chain rule, no kind.")] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print JSON for scripts.")] = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Detection quality: a fleet of twin robots with friction and backlash at three
     severities, through ingest and assessment.
