@@ -276,6 +276,13 @@ def test_without_a_signature_library_the_common_factor_locates_the_joint(db_url,
             assert "sensors changed alike" in page
             assert ("a change in none of the drives" in page) is (joint is None)
             assert ("whose own test changed every sensor alike" in page) is (joint is not None)
+        # A visit of one test (shoulder-excited) with an elbow fault: the shoulder is
+        # cleared, the chain rule guesses, and the report asks for the elbow's own test.
+        a = store.assess(ingest(6, "shoulder", {"faults.elbow_friction": 0.4}))
+        assert a.location_method == "chain" and set(a.common) == {"shoulder"}
+        assert a.located_joint != "shoulder" and a.to_excite == ("elbow",)
+        assert "excite the elbow at this visit too" in test_report(store, a.test)
+        assert not store.assessment(a.test - 1).to_excite  # the payload visit had both
         status = {r["excited_joint"]: r for r in store.status("arm-7")}
         assert status["elbow"]["located_by"] == "common factor"
-        assert status["elbow"]["unrecognised_change"] is True  # the last visit: payload
+        assert status["elbow"]["unrecognised_change"] is True  # its last visit: payload

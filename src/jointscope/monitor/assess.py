@@ -350,6 +350,16 @@ class Assessment:
             "signature" if self.diagnosis is not None else "chain")
 
     @property
+    def to_excite(self) -> tuple[str, ...]:
+        """Joints to excite at this visit to locate its change: an alerting visit that the
+        chain rule had to decide, for lack of a test exciting these joints (a fault in a
+        joint's drive shows as a common factor in that joint's own test)."""
+        if (self.location_method != "chain" or not self.common
+                or self.session.get("score", self.score) < self.limits.alert):
+            return ()
+        return tuple(j for j in self.joints if j not in self.common)
+
+    @property
     def unrecognised_change(self) -> bool:
         """The visit changed beyond the alert limit in a way that points at no joint: no
         fault signature matches, or (without a library) every joint was excited and none
@@ -389,6 +399,7 @@ class Assessment:
             "warnings": list(self.warnings), "session": self.session,
             "relative": self.relative,
             "fault_kind": self.fault_kind, "unrecognised_change": self.unrecognised_change,
+            "to_excite": list(self.to_excite),
         }
 
     @classmethod
