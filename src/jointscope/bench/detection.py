@@ -51,7 +51,6 @@ SEVERITY_SHARES = {
     "elbow_friction": {"low": 0.025, "moderate": 0.05, "high": 0.10},
     "elbow_backlash": {"low": 0.25, "moderate": 0.5, "high": 1.0},
 }
-JOINTS = ("shoulder", "elbow")
 FAULT_JOINT = {"shoulder_friction": "shoulder", "elbow_friction": "elbow",
                "elbow_backlash": "elbow"}
 FAULT_KIND = {"shoulder_friction": "friction", "elbow_friction": "friction",
@@ -378,7 +377,7 @@ def sessions_of(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             "kind": diagnosis.get("kind") if diagnosis.get("recognised") else None,
             "has_kind": bool(diagnosis),
             # What the engine would name without the signature library (method.md §8).
-            "common_joint": locate_common(JOINTS, a["session"].get("common_change") or {},
+            "common_joint": locate_common(a["joints"], a["session"].get("common_change") or {},
                                           Limits()).joint,
             "similarity": diagnosis.get("similarity"),
             "levels": [t["assessment"]["level"] for t in tests],

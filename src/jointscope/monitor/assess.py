@@ -34,7 +34,7 @@ by the chain rule only when the visit's tests cannot decide.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -393,9 +393,7 @@ class Assessment:
             "indicator_score": clean(self.indicator_score),
             "worst_indicator": list(self.worst_indicator), "jumps": dict(self.jumps),
             "trend": self.trend,
-            "limits": {k: getattr(self.limits, k) for k in (
-                "alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump",
-                "common_change")},
+            "limits": {f.name: getattr(self.limits, f.name) for f in fields(Limits)},
             "warnings": list(self.warnings), "session": self.session,
             "relative": self.relative,
             "fault_kind": self.fault_kind, "unrecognised_change": self.unrecognised_change,
