@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from jointscope.sim._jit import njit
-from jointscope.sim.elements import backlash_force, sliding_friction
+from jointscope.sim.elements import backlash_force, friction_step
 
 # Indices into the float parameter vector ``par`` of :func:`run`.
 P_SH_KV, P_SH_KCMD, P_SH_TLIM = 0, 1, 2
@@ -31,78 +31,6 @@ P_GEAR_N, P_GEAR_GAP, P_GEAR_K, P_GEAR_C = 7, 8, 9, 10
 P_KP, P_KI, P_KD = 11, 12, 13
 P_ENC_STEP = 14
 N_PAR = 15
-
-
-@njit(cache=True)
-def _friction_step(x_free, Gf, n, dofs, fric, x_prev, v_prev, phi, stick, x_new):
-    """Friction inputs for one step. ``Gf`` (n_x, n_f): Γ's columns of the friction joints;
-    the nonlinear friction input of joint j is φ_j = F_j + b_j v_j (the viscous part b is
-    in the linear dynamics). Writes φ and the state after the step."""
-    n_x = x_free.size
-    n_f = dofs.size
-    active = False
-    for j in range(n_f):
-        d = dofs[j]
-        stick[j] = False
-        phi[j] = 0.0
-        if fric[j, 0] == 0.0 and fric[j, 1] == 0.0:
-            continue  # viscous only: all of it is linear
-        active = True
-        if v_prev[d] != 0.0:
-            phi[j] = sliding_friction(v_prev[d], fric[j, 0], fric[j, 1], fric[j, 2],
-                                      fric[j, 3]) + fric[j, 3] * v_prev[d]
-        else:
-            stick[j] = True
-    for i in range(n_x):
-        x_new[i] = x_free[i]
-    if not active:
-        return
-    A = np.empty((n_f, n_f))
-    rhs = np.empty(n_f)
-    idx = np.empty(n_f, np.int64)
-    for _ in range(2 * n_f + 2):
-        for i in range(n_x):
-            x_new[i] = x_free[i]
-        for j in range(n_f):
-            if not stick[j] and phi[j] != 0.0:
-                for i in range(n_x):
-                    x_new[i] += Gf[i, j] * phi[j]
-        n_s = 0
-        for j in range(n_f):
-            if stick[j]:
-                idx[n_s] = j
-                n_s += 1
-        if n_s > 0:
-            for a in range(n_s):
-                rhs[a] = -x_new[n + dofs[idx[a]]]
-                for b in range(n_s):
-                    A[a, b] = Gf[n + dofs[idx[a]], idx[b]]
-            sol = np.linalg.solve(A[:n_s, :n_s], rhs[:n_s])
-            for a in range(n_s):
-                phi[idx[a]] = sol[a]
-                for i in range(n_x):
-                    x_new[i] += Gf[i, idx[a]] * sol[a]
-        changed = False
-        for j in range(n_f):
-            d = dofs[j]
-            if stick[j]:
-                force = phi[j] - fric[j, 3] * v_prev[d]
-                if abs(force) > fric[j, 1]:
-                    # Cannot hold: slides against the direction it is being pushed.
-                    stick[j] = False
-                    phi[j] = -np.sign(force) * fric[j, 0]
-                    changed = True
-            elif phi[j] != 0.0 and v_prev[d] != 0.0 and x_new[n + d] * v_prev[d] < 0.0:
-                # Sliding would reverse within the step: the joint stops (or sticks).
-                stick[j] = True
-                changed = True
-        if not changed:
-            break
-    for j in range(n_f):
-        if stick[j]:
-            x_new[n + dofs[j]] = 0.0  # exactly, not to round-off
-            if v_prev[dofs[j]] == 0.0:
-                x_new[dofs[j]] = x_prev[dofs[j]]  # stuck through the whole step: no motion
 
 
 @njit(cache=True)
@@ -182,6 +110,6 @@ def run(
                 for j in range(n_x):
                     acc += Phi[i, j] * x[j]
                 x_free[i] = acc
-            _friction_step(x_free, Gf, n, fric_dofs, fric, x, v_prev, phi, stick, x_new)
+            friction_step(x_free, Gf, n, fric_dofs, fric, x, v_prev, phi, stick, x_new)
             for i in range(n_x):
                 x[i] = x_new[i]

@@ -5,6 +5,8 @@ velocity v with magnitude F_c + (F_s − F_c)·exp(−(v/v_s)²) + b|v|. Stickin
 time-stepping rule of Karnopp's model: a step that would end with the velocity at or
 through zero ends at exactly zero if the force needed to hold it there is within the static
 limit F_s; the velocity is then exactly zero over finite intervals, not merely small.
+:func:`friction_step` applies the rule to a coupled linear system with friction at several
+joints (the compiled kernels of the two-link and the serial twins).
 
 Backlash: a dead zone of half-width g between the driving and the driven side, with contact
 stiffness k and damping c once closed; contact can only push (no adhesive pull from the
@@ -102,3 +104,106 @@ def backlash_force(delta: float, rate: float, half_gap: float, k: float, c: floa
     if delta < -half_gap:
         return min(k * (delta + half_gap) + c * rate, 0.0)
     return 0.0
+
+
+@njit(cache=True)
+def friction_step(x_free, Gf, n, dofs, fric, x_prev, v_prev, phi, stick, x_new):
+    """One physics step of a coupled system with friction at several joints, with true
+    sticking (Karnopp's rule for a coupled system).
+
+    The linear part has already advanced the state to ``x_free`` (every input but friction
+    held over the step); friction enters as held generalised forces through Γ's columns.
+    Joints already sliding get their sliding friction; joints at rest, or whose sliding
+    would reverse within the step, get the friction that makes their velocity end at
+    exactly zero — a small linear system through Γ's columns — as long as it stays within
+    the break-away level, else they slide.
+
+    Parameters
+    ----------
+    x_free : ndarray, shape (n_x,)
+        The state after the step without friction.
+    Gf : ndarray, shape (n_x, n_f)
+        Γ's columns of the friction joints' generalised forces.
+    n : int
+        Offset of the velocities in the state: joint d's velocity is ``x[n + d]``.
+    dofs : ndarray of int64, shape (n_f,)
+        The friction joints' coordinates.
+    fric : ndarray, shape (n_f, 4)
+        Per joint [F_c, F_s, v_s, b] (:meth:`Friction.params`); the viscous part b is in the
+        linear dynamics, the nonlinear input of joint j is φ_j = F_j + b_j v_j.
+    x_prev : ndarray, shape (n_x,)
+        The state before the step.
+    v_prev : ndarray
+        The coordinates' velocities before the step, indexed by dof.
+    phi : ndarray, shape (n_f,)
+        Written: the friction inputs of the step.
+    stick : ndarray of bool, shape (n_f,)
+        Written: the joints held at rest at the step's end.
+    x_new : ndarray, shape (n_x,)
+        Written: the state after the step.
+    """
+    n_x = x_free.size
+    n_f = dofs.size
+    active = False
+    for j in range(n_f):
+        d = dofs[j]
+        stick[j] = False
+        phi[j] = 0.0
+        if fric[j, 0] == 0.0 and fric[j, 1] == 0.0:
+            continue  # viscous only: all of it is linear
+        active = True
+        if v_prev[d] != 0.0:
+            phi[j] = sliding_friction(v_prev[d], fric[j, 0], fric[j, 1], fric[j, 2],
+                                      fric[j, 3]) + fric[j, 3] * v_prev[d]
+        else:
+            stick[j] = True
+    for i in range(n_x):
+        x_new[i] = x_free[i]
+    if not active:
+        return
+    A = np.empty((n_f, n_f))
+    rhs = np.empty(n_f)
+    idx = np.empty(n_f, np.int64)
+    for _ in range(2 * n_f + 2):
+        for i in range(n_x):
+            x_new[i] = x_free[i]
+        for j in range(n_f):
+            if not stick[j] and phi[j] != 0.0:
+                for i in range(n_x):
+                    x_new[i] += Gf[i, j] * phi[j]
+        n_s = 0
+        for j in range(n_f):
+            if stick[j]:
+                idx[n_s] = j
+                n_s += 1
+        if n_s > 0:
+            for a in range(n_s):
+                rhs[a] = -x_new[n + dofs[idx[a]]]
+                for b in range(n_s):
+                    A[a, b] = Gf[n + dofs[idx[a]], idx[b]]
+            sol = np.linalg.solve(A[:n_s, :n_s], rhs[:n_s])
+            for a in range(n_s):
+                phi[idx[a]] = sol[a]
+                for i in range(n_x):
+                    x_new[i] += Gf[i, idx[a]] * sol[a]
+        changed = False
+        for j in range(n_f):
+            d = dofs[j]
+            if stick[j]:
+                force = phi[j] - fric[j, 3] * v_prev[d]
+                if abs(force) > fric[j, 1]:
+                    # Cannot hold: slides against the direction it is being pushed.
+                    stick[j] = False
+                    phi[j] = -np.sign(force) * fric[j, 0]
+                    changed = True
+            elif phi[j] != 0.0 and v_prev[d] != 0.0 and x_new[n + d] * v_prev[d] < 0.0:
+                # Sliding would reverse within the step: the joint stops (or sticks).
+                stick[j] = True
+                changed = True
+        if not changed:
+            break
+    for j in range(n_f):
+        if stick[j]:
+            x_new[n + dofs[j]] = 0.0  # exactly, not to round-off
+            if v_prev[dofs[j]] == 0.0:
+                x_new[dofs[j]] = x_prev[dofs[j]]  # stuck through the whole step: no motion

@@ -48,8 +48,7 @@ from jointscope.errors import ConfigError
 from jointscope.recording import Channel, Recording
 from jointscope.sim._jit import njit, warn_if_slow
 from jointscope.sim.arm import ArmParams, SensorChain
-from jointscope.sim.arm_kernel import _friction_step
-from jointscope.sim.elements import Friction, backlash_force
+from jointscope.sim.elements import Friction, backlash_force, friction_step
 from jointscope.sim.twin import ad_convert
 from jointscope.sim.urdf import SerialRobot
 
@@ -535,7 +534,7 @@ def _kernel(n_ticks, n_sub, n, Phi, G, C_volts, C_tau, D_tau, fric_dofs, fric, k
                 for j in range(n_x):
                     acc += Phi[i, j] * x[j]
                 x_free[i] = acc
-            _friction_step(x_free, Gf, N, fric_dofs, fric, x, v_prev, phi, stick, x_new)
+            friction_step(x_free, Gf, N, fric_dofs, fric, x, v_prev, phi, stick, x_new)
             for i in range(n_x):
                 x[i] = x_new[i]
 
