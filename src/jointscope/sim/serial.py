@@ -465,19 +465,50 @@ def run_test(model: SerialModel, excited: str | int, command: Sequence[float], *
     command = np.ascontiguousarray(command, dtype=float)
     m = command.size
     out_s, out_e, out_t = np.zeros((m, ns)), np.zeros((m, n)), np.zeros((m, n))
+    n_mech, block = _structure(Phi, C_tau, 5 * n, ns)
     _kernel(m, substeps, n, np.ascontiguousarray(Phi), np.ascontiguousarray(Gam),
             np.ascontiguousarray(sys.C_volts), C_tau, D_tau, np.array(dofs, np.int64),
             fric_arr, k, c, gap, delta0, t_rest, tau0, limit, enc_step, command, out_s, out_e,
             out_t,
-            bool(nonlinear and (gap > 0).any()))
+            bool(nonlinear and (gap > 0).any()), n_mech, block)
     return SerialRaw(command=command, sensors=out_s.T.copy(), encoders=out_e.T.copy(),
                      torques=out_t.T.copy())
 
 
+def _structure(Phi: np.ndarray, C_tau: np.ndarray, n_mech: int, n_sensors: int
+               ) -> tuple[int, int]:
+    """The block structure the kernel exploits: (states of the mechanics and loops, states
+    per sensor filter), or (n_x, 0) to run dense.
+
+    The sensor filters do not act back on the mechanics, and each filter sees only its own
+    sensor, so Φ = [[Φ_mm, 0], [Φ_fm, blockdiag(Φ_ff)]] with exact zeros (the exponential
+    of a block-triangular matrix), and the motor torques read only the mechanics: the
+    kernel then skips about 40 % of the state update's products. Checked, not assumed.
+    """
+    n_x = Phi.shape[0]
+    n_filt = n_x - n_mech
+    if n_sensors == 0 or n_filt <= 0 or n_filt % n_sensors:
+        return n_x, 0
+    block = n_filt // n_sensors
+    mask = np.zeros((n_x, n_x), bool)
+    mask[:n_mech, n_mech:] = True
+    for s in range(n_sensors):
+        rows = slice(n_mech + s * block, n_mech + (s + 1) * block)
+        mask[rows, n_mech:] = True
+        mask[rows, rows] = False
+    if Phi[mask].any() or C_tau[:, n_mech:].any():
+        return n_x, 0
+    return n_mech, block
+
+
 @njit(cache=True)
 def _kernel(n_ticks, n_sub, n, Phi, G, C_volts, C_tau, D_tau, fric_dofs, fric, k, c, gap,
-            delta0, t_rest, tau0, limit, enc_step, u_cmd, out_s, out_e, out_t, backlash):
-    """Fixed-step integration; fills out_s (ticks, sensors), out_e, out_t (ticks, joints)."""
+            delta0, t_rest, tau0, limit, enc_step, u_cmd, out_s, out_e, out_t, backlash,
+            n_mech, block):
+    """Fixed-step integration; fills out_s (ticks, sensors), out_e, out_t (ticks, joints).
+
+    Rows and columns of Φ beyond ``n_mech`` are the sensor filters, ``block`` states each
+    (:func:`_structure`); Φ's other entries there, and C_τ's, are zero and skipped."""
     N = 2 * n
     n_x = Phi.shape[0]
     x = np.zeros(n_x)
@@ -506,7 +537,7 @@ def _kernel(n_ticks, n_sub, n, Phi, G, C_volts, C_tau, D_tau, fric_dofs, fric, k
                 enc = np.round(enc / enc_step[j]) * enc_step[j]
             out_e[t, j] = enc
             tau = tau0[j] + D_tau[j] * u
-            for i in range(n_x):
+            for i in range(n_mech):
                 tau += C_tau[j, i] * x[i]
             out_t[t, j] = min(max(tau, -limit[j]), limit[j])
         for _ in range(n_sub):
@@ -516,7 +547,7 @@ def _kernel(n_ticks, n_sub, n, Phi, G, C_volts, C_tau, D_tau, fric_dofs, fric, k
             for j in range(n):
                 # Saturation: the linear part applies the unsaturated torque.
                 tau = tau0[j] + D_tau[j] * u
-                for i in range(n_x):
+                for i in range(n_mech):
                     tau += C_tau[j, i] * x[i]
                 f_nl[n + j] += min(max(tau, -limit[j]), limit[j]) - tau
                 if backlash:
@@ -531,8 +562,12 @@ def _kernel(n_ticks, n_sub, n, Phi, G, C_volts, C_tau, D_tau, fric_dofs, fric, k
                 acc = G[i, 0] * u
                 for j in range(N):
                     acc += G[i, 1 + j] * f_nl[j]
-                for j in range(n_x):
+                for j in range(n_mech):
                     acc += Phi[i, j] * x[j]
+                if i >= n_mech:
+                    b0 = n_mech + ((i - n_mech) // block) * block
+                    for j in range(b0, b0 + block):
+                        acc += Phi[i, j] * x[j]
                 x_free[i] = acc
             friction_step(x_free, Gf, N, fric_dofs, fric, x, v_prev, phi, stick, x_new)
             for i in range(n_x):
