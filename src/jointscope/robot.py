@@ -3,6 +3,8 @@
 ```toml
 id = "cell3-r2"
 model = "twin-2link"
+cell = "line 3 / cell 3"  # optional: a free-form group the dashboard filters by
+schedule_days = 14       # optional: days between tests (default 30); longer is overdue
 
 [[joints]]               # base to tip
 name = "shoulder"
@@ -68,6 +70,9 @@ class Calibration:
 #: Keys of a robot's own condition limits (``[limits]``; jointscope.monitor.assess.Limits).
 LIMIT_KEYS = ("alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump",
               "common_change", "min_trend_tests", "min_trend_days")
+#: Days between tests when a robot's spec gives no ``schedule_days``: a robot with no test
+#: for longer is overdue (the dashboard's filter).
+DEFAULT_SCHEDULE_DAYS = 30.0
 #: Of those, the ones that count tests (the file may write them 5 or 5.0).
 _INTEGER_LIMITS = ("rate_window", "min_trend_tests")
 
@@ -87,6 +92,11 @@ class RobotSpec:
     sensors: Annotated[tuple[SensorSpec, ...], KeyedBy("name")] = ()
     calibration: Mapping[str, Calibration] = field(default_factory=dict)
     limits: Mapping[str, float] = field(default_factory=dict)
+    #: A free-form group (cell, line) the dashboard filters by; "" for none.
+    cell: str = ""
+    #: Days between tests; a robot without a test for longer is overdue (None: the
+    #: default, :data:`DEFAULT_SCHEDULE_DAYS`).
+    schedule_days: float | None = None
 
     def __post_init__(self) -> None:
         for key in self.limits:
@@ -111,6 +121,19 @@ class RobotSpec:
         for name in self.calibration:
             if name not in {s.name for s in self.sensors}:
                 raise ConfigError(f"robot spec key {'calibration.' + name!r}: no such sensor")
+        if not isinstance(self.cell, str) or len(self.cell) > 128:
+            raise ConfigError("robot spec key 'cell' must be a string of at most 128 "
+                              "characters")
+        if self.schedule_days is not None:
+            if isinstance(self.schedule_days, bool) or not self.schedule_days > 0:
+                raise ConfigError("robot spec key 'schedule_days' must be a positive number "
+                                  f"of days, got {self.schedule_days!r}")
+            object.__setattr__(self, "schedule_days", float(self.schedule_days))
+
+    @property
+    def schedule(self) -> float:
+        """Days between tests: ``schedule_days``, else :data:`DEFAULT_SCHEDULE_DAYS`."""
+        return DEFAULT_SCHEDULE_DAYS if self.schedule_days is None else self.schedule_days
 
     @property
     def joint_names(self) -> list[str]:
@@ -151,4 +174,8 @@ class RobotSpec:
                 del c["full_scale"]
         if not data["limits"]:
             del data["limits"]
+        if not data["cell"]:
+            del data["cell"]
+        if data["schedule_days"] is None:
+            del data["schedule_days"]
         return data

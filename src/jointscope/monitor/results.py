@@ -392,17 +392,21 @@ class TestSummary:
 class StatusRow:
     """The latest condition of one robot's test configuration.
 
-    ``assessment`` is None while the configuration has no baseline (or no assessed test).
+    ``assessment`` is None while the configuration has no baseline (or no assessed test),
+    and after a repair until the new baseline is set (``repaired_at``: the repair's time).
     """
 
     robot: str
     config: str
     excited_joint: str
     assessment: Assessment | None
+    repaired_at: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         a = self.assessment
         base = {"robot": self.robot, "config": self.config, "excited_joint": self.excited_joint}
+        if self.repaired_at is not None:
+            base["repaired_at"] = self.repaired_at
         if a is None:
             return {**base, "level": None}
         return {**base, "test": a.test, "recorded_at": a.recorded_at, "level": a.level,

@@ -132,3 +132,21 @@ class AssessmentRow(Base):
     worst_sensor: Mapped[str] = mapped_column(String(128))
     to_alarm_days: Mapped[float | None] = mapped_column(Float, nullable=True)
     detail: Mapped[str] = mapped_column(Text)  # JSON: per-sensor scores, jumps, trend
+
+
+class MaintenanceEventRow(Base):
+    """What a person did to a test configuration (migration 0006): set a baseline,
+    acknowledged an alert, recorded a repair. The audit log: rows are only added."""
+
+    __tablename__ = "maintenance_events"
+    __table_args__ = (Index("ix_maintenance_events_robot", "robot_id", "config_key", "id"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    robot_id: Mapped[str] = mapped_column(ForeignKey("robots.id", ondelete="CASCADE"))
+    config_key: Mapped[str] = mapped_column(String(64))
+    kind: Mapped[str] = mapped_column(String(16))  # baseline, acknowledged, repaired
+    at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    by: Mapped[str] = mapped_column(String(200))
+    note: Mapped[str] = mapped_column(Text, default="")
+    tests: Mapped[str] = mapped_column(Text, default="[]")  # JSON list of test ids
+    level: Mapped[str | None] = mapped_column(String(1), nullable=True)
+    baseline_id: Mapped[int | None] = mapped_column(Integer, nullable=True)

@@ -23,13 +23,22 @@ from typing import Any
 import numpy as np
 
 from jointscope.errors import IngestError, StoreError
-from jointscope.monitor.assess import Limits, robot_limits, trend
+from jointscope.monitor import journal
+from jointscope.monitor.assess import LEVELS, Limits, robot_limits, trend
 from jointscope.monitor.engine import (
     VISIT_HOURS,
     EngineTest,
     PartnerTest,
     assess_test,
     visit_partners,
+)
+from jointscope.monitor.maintenance import (
+    AssessedPoint,
+    ConditionAlert,
+    MaintenanceEvent,
+    awaiting_baseline,
+    clean_note,
+    condition_alerts,
 )
 from jointscope.monitor.quantify import sizes_for
 from jointscope.monitor.results import (
@@ -355,6 +364,8 @@ def _assess(repo: Repository, test_id: int, limits: Limits | None = None,
     stored = baseline or repo.baseline(t.robot, t.config_key)
     if stored is None:
         return None
+    if baseline is None and journal.retired(repo.s, t.robot, t.config_key, stored.id):
+        return None  # repaired since: the test waits for the new baseline (record_repair)
     base = stored.baseline
     arrays = repo.test_arrays(test_id, base.sensors)
     bands = TestPlan.from_dict(t.plan).resolved_bands(float(arrays.f[-1]))
@@ -387,9 +398,11 @@ def _assess(repo: Repository, test_id: int, limits: Limits | None = None,
 
 
 def set_baseline(store: Store, robot_id: str, test_ids: Sequence[int] | None = None,
-                 last: int = 5) -> int:
+                 last: int = 5, *, by: str = "", note: str = "") -> int:
     """Make a baseline from healthy tests: the given ones, or the last ``last`` tests of
-    the robot's most recent configuration. Returns its id."""
+    the robot's most recent configuration. Returns its id. The audit log records it
+    (``by``: who; ``note``: why), in the same transaction."""
+    note = clean_note(note, what="reason")
     with store.unit() as repo:
         tests = repo.tests(robot_id)
         if not tests:
@@ -418,6 +431,8 @@ def set_baseline(store: Store, robot_id: str, test_ids: Sequence[int] | None = N
         base = baseline_of([repo.test_arrays(t.id, sensors) for t in chosen])
         key = chosen[0].config_key
         baseline_id = repo.add_baseline(robot_id, key, [t.id for t in chosen], base)
+        journal.add(repo.s, robot_id, key, "baseline", by, note,
+                    tests=[t.id for t in chosen], baseline=baseline_id)
         # The configuration's tests that were waiting for a baseline are assessed now, in
         # recording order (each one's trend sees those before it), so none is left behind.
         members = {t.id for t in chosen}
@@ -707,7 +722,11 @@ def status(store: Store, robot_id: str | None = None) -> list[StatusRow]:
                 a = repo.latest_assessment(rid, key)
                 excited = a.excited_joint if a is not None else repo.tests(rid, key)[0] \
                     .excited_joint
-                out.append(StatusRow(rid, key, excited, a))
+                repair = _awaiting(repo, rid, key)
+                if repair is not None:  # the condition before the repair is not current
+                    out.append(StatusRow(rid, key, excited, None, repair.at.isoformat()))
+                else:
+                    out.append(StatusRow(rid, key, excited, a))
         return out
 
 
@@ -765,10 +784,146 @@ def indicator_trend(store: Store, robot_id: str, sensor: str, indicator: str,
     return None if tr is None else IndicatorTrend(key, len(mine), tr)
 
 
-__all__ = ["BaselineDeletion", "IngestOutcome", "TestDeletion", "TestIdentity", "add_robot",
-           "assess_stored", "assessment", "assessments", "baseline_entry", "baseline_tests",
+# -- maintenance: acknowledgements, repairs, the audit log ---------------------------------------
+
+
+def _awaiting(repo: Repository, robot_id: str, key: str) -> MaintenanceEvent | None:
+    """The repair of a configuration whose new baseline is not set yet (None if none)."""
+    repairs = journal.events(repo.s, robot_id, key, kinds=("repaired",), limit=1)
+    if not repairs:
+        return None
+    stored = repo.baseline(robot_id, key)
+    return awaiting_baseline(None if stored is None else stored.id, repairs)
+
+
+def awaiting_baselines(store: Store, robot_id: str) -> dict[str, MaintenanceEvent]:
+    """Per configuration of the robot that was repaired and has no baseline since, the
+    repair: its tests are not assessed until a baseline is made from tests after it."""
+    with store.read() as repo:
+        out = {}
+        for key in repo.config_keys(robot_id):
+            repair = _awaiting(repo, robot_id, key)
+            if repair is not None:
+                out[key] = repair
+        return out
+
+
+def _alerts_of(repo: Repository, robot_id: str, key: str) -> list[ConditionAlert]:
+    history = repo.assessments(robot_id, key)
+    if not history:
+        return []
+    points = [AssessedPoint(a.test, datetime.fromisoformat(a.recorded_at), a.level,
+                            repo.assessment_baseline(a.test) or 0) for a in history]
+    events = journal.events(repo.s, robot_id, key, kinds=("acknowledged", "repaired"))
+    return condition_alerts(robot_id, key, history[-1].excited_joint, points, events)
+
+
+def alerts(store: Store, robot_id: str | None = None, *,
+           include_closed: bool = True) -> list[ConditionAlert]:
+    """The condition alerts of a robot (or of all): per configuration, each run of
+    assessed tests above O, open until a test is O again or a repair is recorded
+    (:mod:`jointscope.monitor.maintenance`). Open ones first, worst level first, then
+    oldest first; closed ones newest first."""
+    with store.read() as repo:
+        found = []
+        for rid in [robot_id] if robot_id else repo.robot_ids():
+            repo.robot(rid)
+            for key in repo.config_keys(rid):
+                found += _alerts_of(repo, rid, key)
+    opened = sorted((a for a in found if a.status == "open"),
+                    key=lambda a: (-LEVELS.index(a.level), a.opened_at))
+    closed = sorted((a for a in found if a.status != "open"),
+                    key=lambda a: a.closed_at or a.opened_at, reverse=True)
+    return opened + (closed if include_closed else [])
+
+
+def acknowledge_alert(store: Store, robot_id: str, test_id: int, note: str = "", *,
+                      by: str) -> MaintenanceEvent:
+    """Acknowledge the open alert a test belongs to (who, when, a note), in one
+    transaction.
+
+    Parameters
+    ----------
+    test_id : int
+        Any test of the alert (usually its first).
+    by : str
+        Who (a user's name; an API token's id and name).
+
+    Raises
+    ------
+    StoreError
+        No such robot or test, the test is in no open alert, or the note is too long.
+    """
+    note = clean_note(note)
+    with store.unit() as repo:
+        repo.robot(robot_id)
+        t = repo.test(test_id)
+        if t.robot != robot_id:
+            raise StoreError(f"test {test_id} is not a test of robot {robot_id!r}")
+        alert = next((a for a in _alerts_of(repo, robot_id, t.config_key)
+                      if a.status == "open" and test_id in a.tests), None)
+        if alert is None:
+            raise StoreError(f"test {test_id} of robot {robot_id!r} is in no open alert "
+                             "(its level is O, it is not assessed, or a repair closed it)")
+        return journal.add(repo.s, robot_id, t.config_key, "acknowledged", by, note,
+                           tests=[alert.first_test], level=alert.level)
+
+
+def record_repair(store: Store, robot_id: str, config: str, note: str, *, by: str,
+                  at: datetime | None = None) -> MaintenanceEvent:
+    """Record that a configuration's joint drive was repaired, in one transaction.
+
+    The repair closes the configuration's open alert and retires its baseline: the tests
+    recorded after it are not assessed until a baseline is made from them (the new
+    healthy reference; :func:`set_baseline`), and :func:`status` shows the configuration
+    as repaired, awaiting that baseline.
+
+    Parameters
+    ----------
+    config : str
+        The test configuration's key, or a unique prefix of it (at least 6 characters).
+    note : str
+        What was done (required).
+    by : str
+        Who.
+    at : datetime, optional
+        When (default: now).
+
+    Raises
+    ------
+    StoreError
+        No such robot or configuration, or no note.
+    """
+    note = clean_note(note, required=True, what="note of what was repaired")
+    with store.unit() as repo:
+        repo.robot(robot_id)
+        keys = repo.config_keys(robot_id)
+        match = [k for k in keys if k == config] or \
+            ([k for k in keys if k.startswith(config)] if len(config) >= 6 else [])
+        if len(match) != 1:
+            raise StoreError(f"robot {robot_id!r} has no test configuration {config!r} "
+                             f"(configurations: {', '.join(k[:10] for k in keys) or 'none'})")
+        stored = repo.baseline(robot_id, match[0])
+        return journal.add(repo.s, robot_id, match[0], "repaired", by, note,
+                           baseline=None if stored is None else stored.id,
+                           at=None if at is None else _parse_time(at))
+
+
+def maintenance_events(store: Store, robot_id: str | None = None, *,
+                       limit: int | None = 200) -> list[MaintenanceEvent]:
+    """The audit log, newest first: baselines set (which tests, why), alerts
+    acknowledged, repairs recorded — who and when."""
+    with store.read() as repo:
+        if robot_id is not None:
+            repo.robot(robot_id)
+        return journal.events(repo.s, robot_id, limit=limit)
+
+
+__all__ = ["BaselineDeletion", "IngestOutcome", "TestDeletion", "TestIdentity",
+           "acknowledge_alert", "add_robot", "alerts", "assess_stored", "assessment",
+           "assessments", "awaiting_baselines", "baseline_entry", "baseline_tests",
            "baselines_of_test", "delete_baseline", "delete_test", "indicator_history",
            "indicator_trend", "indicators", "ingest_file", "ingest_result", "list_baselines",
-           "open_store", "recording_bytes", "remove_robot", "resolve_identity", "robot",
-           "robot_contents", "robot_ids", "robot_limits", "set_baseline", "spectra", "status",
-           "test_summary", "tests"]
+           "maintenance_events", "open_store", "record_repair", "recording_bytes", "remove_robot",
+           "resolve_identity", "robot", "robot_contents", "robot_ids", "robot_limits",
+           "set_baseline", "spectra", "status", "test_summary", "tests"]
