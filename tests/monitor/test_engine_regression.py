@@ -4,7 +4,8 @@
 ``commit`` key) for the reduced detection suite and the demo, with and without the twin's
 signature library. The engine — called in memory by the benchmark, through the service and
 the database by the demo — must give the same levels, joints, kinds and visits, and the
-same scores to 1e-9.
+same scores to 1e-9 — to 1e-6 through the database, which keeps spectra in single precision
+(``monitor.store.SPECTRUM_DTYPES``; measured: 1.7e-7 relative at most over the demo's weeks).
 """
 
 import dataclasses
@@ -19,12 +20,13 @@ from jointscope.workflows.detection import Suite, run
 FIXTURE = json.loads((Path(__file__).resolve().parents[1] / "data"
                       / "engine_regression.json").read_text())
 TOL = 1e-9
+STORED_TOL = 1e-6
 
 
-def _close(a, b):
+def _close(a, b, tol=TOL):
     if a is None or b is None:
         return a is None and b is None
-    return a == pytest.approx(b, rel=TOL, abs=TOL)
+    return a == pytest.approx(b, rel=tol, abs=tol)
 
 
 @pytest.mark.slow
@@ -82,4 +84,4 @@ def test_demo_through_the_service_reproduces_the_store_assessments(name, tmp_pat
         for key in ("week", "level", "located_joint", "located_by", "fault_kind", "tests"):
             assert row[key] == e[key], (name, row["week"], key)
         for key in ("fault_level", "score", "confidence", "to_alarm_days"):
-            assert _close(row[key], e[key]), (name, row["week"], key)
+            assert _close(row[key], e[key], STORED_TOL), (name, row["week"], key)

@@ -14,6 +14,7 @@ from jointscope import io
 from jointscope.analysis import analyze
 from jointscope.errors import IngestError, StoreError
 from jointscope.monitor import service
+from jointscope.monitor.schema import RecordingRow
 from jointscope.monitor.store import Store
 from jointscope.recording import Recording
 
@@ -47,15 +48,36 @@ def test_robots(store, robot_spec):
         service.robot(store, "r9")
 
 
+def test_a_recording_kept_outside_the_database(store, recordings):
+    """The fleet service keeps uploads in its upload store: the database holds only the hash
+    and size, and says where the bytes are when asked for them."""
+    data = recordings[0].read_bytes()
+    result = analyze(io.read(recordings[0]))
+    out = service.ingest_result(store, result, data, robot_id="twin-1",
+                                recording_in_database=False)
+    summary = service.test_summary(store, out.test)
+    with pytest.raises(StoreError, match="upload store"):
+        service.recording_bytes(store, out.test)
+    assert service.test_of_recording(store, "twin-1", summary.recording_sha256) == out.test
+    assert service.test_of_recording(store, "twin-1", "0" * 64) is None
+    with store.read() as repo:
+        row = repo.s.get(RecordingRow, summary.recording_sha256)
+        assert (row.size, row.data) == (len(data), b"")
+
+
 def test_ingest_round_trip(store, recordings):
     rec = io.read(recordings[0])
     result = analyze(rec)
     test_id = service.ingest_file(store, recordings[0], robot_id="twin-1").test
     stored = service.spectra(store, test_id, "C")
     ch = result.channels["C"]
-    np.testing.assert_array_equal(stored.frf, ch.frf.values)
-    np.testing.assert_array_equal(stored.htf, ch.htf)
-    np.testing.assert_array_equal(stored.coherence, ch.frf.coherence)
+    # Stored in single precision, exactly: the double values rounded once, nothing else.
+    np.testing.assert_array_equal(stored.frf, ch.frf.values.astype(np.complex64))
+    np.testing.assert_array_equal(stored.htf, ch.htf.astype(np.complex64))
+    np.testing.assert_array_equal(stored.coherence, ch.frf.coherence.astype(np.float32))
+    assert stored.frf.dtype == np.complex128 and stored.coherence.dtype == np.float64
+    np.testing.assert_allclose(stored.frf, ch.frf.values, rtol=1.2e-7, atol=0)
+    np.testing.assert_array_equal(stored.f, result.f)  # the axis stays double, exact
     assert stored.form == "inertance"
     (point,) = service.indicator_history(store, "twin-1", "C", "rms_ratio:0-30")
     assert point.test == test_id and point.value == ch.indicators["rms_ratio:0-30"]
@@ -104,6 +126,7 @@ def test_bad_input_writes_nothing(store, recordings, tmp_path):
 
 INGEST_LOOP = """
 import sys
+from jointscope.monitor.schema import RecordingRow
 from jointscope.monitor.store import Store
 from jointscope import io
 from jointscope.analysis import analyze

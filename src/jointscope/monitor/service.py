@@ -225,7 +225,7 @@ def ingest_result(store: Store, result, recording: bytes, *, robot_id: str | Non
                   new_config: bool = False, excited_joint: str | None = None,
                   posture: float | None = None, recorded_at: str | datetime | None = None,
                   sensor_map: Mapping[str, str] | None = None,
-                  assess: bool = True) -> IngestOutcome:
+                  assess: bool = True, recording_in_database: bool = True) -> IngestOutcome:
     """Store an analysed test and assess it, in one transaction.
 
     Parameters
@@ -245,6 +245,10 @@ def ingest_result(store: Store, result, recording: bytes, *, robot_id: str | Non
         channels are named otherwise.
     assess : bool
         Assess the test after storing it (if its configuration has a baseline).
+    recording_in_database : bool
+        Keep ``recording``'s bytes in the database. The fleet service keeps them in its
+        upload store under their SHA-256 and passes False: the database then holds the hash
+        and size only (a test's row costs about 30 KB instead of the recording's size more).
 
     Raises
     ------
@@ -275,7 +279,7 @@ def ingest_result(store: Store, result, recording: bytes, *, robot_id: str | Non
                       plan=result.plan.to_dict(), metadata=meta,
                       warnings=tuple(result.warnings), form=first.frf.form,
                       arrays=TestArrays.from_channels(result.f, channels, list(channels)),
-                      recording=recording)
+                      recording=recording, recording_in_database=recording_in_database)
         stored = repo.baseline(ident.robot, new.config_key)
         if assess and stored is not None:
             # All or nothing: a test its baseline cannot score is not stored either.
@@ -707,8 +711,16 @@ def spectra(store: Store, test_id: int, sensor: str) -> SensorSpectra:
 
 
 def recording_bytes(store: Store, test_id: int) -> bytes:
+    """The recording of a test as received; StoreError if the fleet service keeps it in its
+    upload store instead (:func:`ingest_result` with ``recording_in_database=False``)."""
     with store.read() as repo:
         return repo.recording_bytes(test_id)
+
+
+def test_of_recording(store: Store, robot_id: str, sha256: str) -> int | None:
+    """The id of the robot's test of the recording with this SHA-256, if stored."""
+    with store.read() as repo:
+        return repo.test_with_recording(robot_id, sha256)
 
 
 def status(store: Store, robot_id: str | None = None) -> list[StatusRow]:
@@ -926,4 +938,4 @@ __all__ = ["BaselineDeletion", "IngestOutcome", "TestDeletion", "TestIdentity",
            "indicator_trend", "indicators", "ingest_file", "ingest_result", "list_baselines",
            "maintenance_events", "open_store", "record_repair", "recording_bytes", "remove_robot",
            "resolve_identity", "robot", "robot_contents", "robot_ids", "robot_limits",
-           "set_baseline", "spectra", "status", "test_summary", "tests"]
+           "set_baseline", "spectra", "status", "test_of_recording", "test_summary", "tests"]

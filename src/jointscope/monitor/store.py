@@ -123,6 +123,26 @@ def _from_npy(b: bytes) -> np.ndarray:
     return np.load(_io.BytesIO(b), allow_pickle=False)
 
 
+#: Stored precision of the spectra: single precision (complex64, float32). An FRF estimated
+#: from a noisy recording is uncertain to 1e-3 and worse (the random error of H1,
+#: sqrt(1 - g2) / (|g| sqrt(2 n)), is 5e-3 at coherence g2 = 0.999 with n = 20 blocks); single
+#: precision rounds it to 6e-8, halves the database per test, and leaves every
+#: score within 1e-5 relative of double precision (tests/monitor/test_engine_regression.py).
+#: The frequency axis stays double: it must equal the baseline's exactly.
+SPECTRUM_DTYPES = {"frf": np.complex64, "htf": np.complex64, "coherence": np.float32}
+
+
+def _spectrum_npy(a: np.ndarray, part: str) -> bytes:
+    return _npy(np.asarray(a).astype(SPECTRUM_DTYPES[part]))
+
+
+def _spectrum_from_npy(b: bytes) -> np.ndarray:
+    """A stored spectrum in double precision, whatever it was stored in (rows written before
+    2026-12-15 are double)."""
+    a = _from_npy(b)
+    return a.astype(np.complex128 if np.iscomplexobj(a) else np.float64, copy=False)
+
+
 def config_key(excited: str, posture: float, plan: Mapping[str, Any]) -> str:
     """Identity of a test configuration (excited joint, posture, plan): baselines compare
     only tests with the same key (:func:`jointscope.plan.configuration_key`)."""
@@ -153,6 +173,10 @@ class NewTest:
         Its spectra and indicators, sensors named as in the robot spec.
     recording : bytes
         The file as received.
+    recording_in_database : bool
+        Keep the file's bytes in the database (the workstation's store). False where the
+        caller keeps the file under its SHA-256 itself (the fleet service's upload store):
+        the database then records its hash and size only.
     """
 
     robot: str
@@ -165,6 +189,7 @@ class NewTest:
     form: str
     arrays: TestArrays
     recording: bytes
+    recording_in_database: bool = True
 
     @property
     def config_key(self) -> str:
@@ -531,8 +556,12 @@ class Repository:
                              f"robot {test.robot!r}")
         sensors = {r.name: r.id for r in self.s.scalars(
             select(SensorRow).where(SensorRow.robot_id == test.robot))}
-        if self.s.get(RecordingRow, sha) is None:
-            self.s.add(RecordingRow(sha256=sha, size=len(test.recording), data=test.recording))
+        kept = self.s.get(RecordingRow, sha)
+        if kept is None:
+            self.s.add(RecordingRow(sha256=sha, size=len(test.recording),
+                                    data=test.recording if test.recording_in_database else b""))
+        elif test.recording_in_database and not kept.data:
+            kept.data = test.recording  # first stored by the service, now wanted here too
         row = TestRow(robot_id=test.robot, recorded_at=aware(test.recorded_at).astimezone(UTC),
                       ingested_at=datetime.now(UTC), excited_joint=test.excited_joint,
                       posture=test.posture, config_key=test.config_key,
@@ -549,8 +578,9 @@ class Repository:
         for i, name in enumerate(a.sensors):
             sid = sensors[name]
             self.s.add(SpectrumRow(test_id=row.id, sensor_id=sid, form=test.form, f=_npy(a.f),
-                                   frf=_npy(a.frf[i]), htf=_npy(a.htf[i]),
-                                   coherence=_npy(a.coherence[i])))
+                                   frf=_spectrum_npy(a.frf[i], "frf"),
+                                   htf=_spectrum_npy(a.htf[i], "htf"),
+                                   coherence=_spectrum_npy(a.coherence[i], "coherence")))
             for k, key in enumerate(a.indicator_names):
                 value = a.indicators[i, k]
                 self.s.add(IndicatorRow(test_id=row.id, sensor_id=sid, name=key,
@@ -615,23 +645,25 @@ class Repository:
                 .where(IndicatorRow.test_id == test_id)):
             values.setdefault(sensor, {})[key] = value
         names = sorted({k for v in values.values() for k in v})
-        channels = {n: SensorData(_from_npy(spectra[n].frf), _from_npy(spectra[n].htf),
-                                  _from_npy(spectra[n].coherence),
+        channels = {n: SensorData(_spectrum_from_npy(spectra[n].frf),
+                                  _spectrum_from_npy(spectra[n].htf),
+                                  _spectrum_from_npy(spectra[n].coherence),
                                   {k: values.get(n, {}).get(k) for k in names})
                     for n in sensors}
         f = _from_npy(spectra[sensors[0]].f) if sensors else np.empty(0)
         return TestArrays.from_channels(f, channels, sensors)
 
     def spectra(self, test_id: int, sensor: str) -> SensorSpectra:
-        """One sensor's spectra in one test, exactly as stored."""
+        """One sensor's spectra in one test, as stored (in double precision)."""
         row = self.s.execute(
             select(SpectrumRow).join(SensorRow, SensorRow.id == SpectrumRow.sensor_id)
             .where(SpectrumRow.test_id == test_id, SensorRow.name == sensor)
         ).scalar_one_or_none()
         if row is None:
             raise StoreError(f"no spectra of sensor {sensor!r} in test {test_id}")
-        return SensorSpectra(_from_npy(row.f), _from_npy(row.frf), _from_npy(row.htf),
-                             _from_npy(row.coherence), row.form)
+        return SensorSpectra(_from_npy(row.f), _spectrum_from_npy(row.frf),
+                             _spectrum_from_npy(row.htf), _spectrum_from_npy(row.coherence),
+                             row.form)
 
     def indicators(self, test_id: int) -> dict[str, dict[str, float | None]]:
         """Per sensor, the stored indicators of a test (None where undefined)."""
@@ -660,7 +692,12 @@ class Repository:
         sha = self.s.scalar(select(TestRow.recording_sha256).where(TestRow.id == test_id))
         if sha is None:
             raise StoreError(f"no test {test_id}")
-        return self.s.get(RecordingRow, sha).data
+        row = self.s.get(RecordingRow, sha)
+        if row.size and not row.data:
+            raise StoreError(f"test {test_id}'s recording is kept in the fleet service's upload "
+                             f"store (SHA-256 {sha}), not in the database: download it from "
+                             "the service")
+        return row.data
 
     # -- baselines -------------------------------------------------------------------------
 

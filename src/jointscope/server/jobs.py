@@ -403,21 +403,13 @@ def process(store: Store, config: ServerConfig, job_id: str) -> JobInfo | None:
     return job(store, job_id)
 
 
-def _existing(store: Store, robot_id: str, sha: str) -> int | None:
-    """The robot's test of this recording, if stored."""
-    for t in service.tests(store, robot_id):
-        if t.recording_sha256 == sha:
-            return t.id
-    return None
-
-
 def _ingest(store: Store, config: ServerConfig, path: Path, sha: str,
             fields: IngestFields) -> tuple[IngestOutcome, bool]:
     """The outcome of ingesting the upload, and whether its test was stored before."""
     from jointscope.analysis import analyze
     from jointscope.recording import Recording
 
-    existing = _existing(store, fields.robot_id, sha)
+    existing = service.test_of_recording(store, fields.robot_id, sha)
     if existing is not None and service.assessment(store, existing) is not None:
         return IngestOutcome(existing, fields.robot_id,
                              service.assessment(store, existing)), True
@@ -437,11 +429,12 @@ def _ingest(store: Store, config: ServerConfig, path: Path, sha: str,
         return service.ingest_result(
             store, result, data, robot_id=fields.robot_id, new_config=fields.new_config,
             excited_joint=fields.excited_joint, posture=fields.posture,
-            recorded_at=fields.recorded_at, sensor_map=fields.sensor_map), False
+            recorded_at=fields.recorded_at, sensor_map=fields.sensor_map,
+            recording_in_database=False), False
     except StoreError:
         # Stored meanwhile by another run of this job (or another upload of the file), or
         # stored before without a baseline to assess it against: that test is the outcome.
-        existing = _existing(store, fields.robot_id, sha)
+        existing = service.test_of_recording(store, fields.robot_id, sha)
         if existing is None:
             raise
         return IngestOutcome(existing, fields.robot_id,
