@@ -15,7 +15,7 @@ from typing import Annotated
 import typer
 
 from jointscope import __version__
-from jointscope.cli import analysis, fleet, render, server, users, workflows
+from jointscope.cli import analysis, design, fleet, render, server, users, workflows
 from jointscope.cli.common import (
     JsonOption,
     QuietOption,
@@ -86,6 +86,7 @@ add_command(app, version)
 analysis.register(app)
 workflows.register(app)
 fleet.register(app)
+design.register(app)
 server.register(app)
 users.register(app)
 

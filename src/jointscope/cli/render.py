@@ -354,3 +354,65 @@ def print_detection(m: Mapping[str, Any]) -> None:
                     + f"by the common factor {_pct(c.get('named_a_joint_common'))})")
     missed = [k for k, v in m["targets"]["checks"].items() if not v]
     result_line("targets: all met" if not missed else f"targets missed: {', '.join(missed)}")
+
+
+# -- test design -------------------------------------------------------------------------------
+
+def print_design(d) -> None:
+    """The designed plan of :func:`jointscope.sim.design.design` and why: the resonances per
+    sensor, the limits' use, the block setups tried, the expected coherence, the reasons."""
+    ex, frf = d.plan.excitation, d.plan.frf
+    posture = ", ".join(f"{v:g}" for v in d.posture)
+    head = Table(title=f"Test plan: {d.robot}, joint {d.joint}, posture [{posture}] deg",
+                 title_justify="left", show_header=False)
+    head.add_column("")
+    head.add_column("")
+    head.add_row("sweep", f"{ex.mode} {ex.f_low:g} → {ex.f_high:g} Hz in {ex.duration:g} s, "
+                 f"amplitude {ex.amplitude:g} {d.command_unit}")
+    head.add_row("record", f"{d.plan.n_samples} samples at {d.plan.sample_rate:g} Hz")
+    head.add_row("blocks", f"{frf.nperseg} × {frf.n_blocks}, overlap {frf.overlap:g}, "
+                 f"df {d.plan.sample_rate / frf.nperseg:.3g} Hz; first excited line "
+                 f"{d.first_line:.2f} Hz")
+    ui.out.print(head)
+    res = Table(title="Resonances each sensor sees (FRF peaks ≥ 3 dB)", title_justify="left")
+    for col in ("sensor", "frequency [Hz]", "damping", f"|H| [V/({d.command_unit})]",
+                "in band"):
+        res.add_column(col, justify="left" if col == "sensor" else "right")
+    for r in d.resonances:
+        res.add_row(r.sensor, f"{r.frequency:.2f}",
+                    "—" if r.damping is None else f"{100 * r.damping:.1f} %",
+                    f"{r.magnitude:.3g}", "yes" if r.covered else "no")
+    ui.out.print(res)
+    lim = Table(title="Limits at the designed amplitude (peak = static + dynamic)",
+                title_justify="left")
+    for col in ("quantity", "of", "static", "peak", "limit", "use", ""):
+        lim.add_column(col, justify="left" if col in ("quantity", "of", "") else "right",
+                       no_wrap=col == "of")
+    for q in d.limits:
+        what, _, of = q.name.partition(" ")
+        static = q.static if abs(q.static) > 1e-9 * max(abs(q.peak), 1e-300) else 0.0
+        flag = "sets the amplitude" if q.binding else (
+            ("load reverses" if q.reverses else "load not reversed") if q.kind == "gear"
+            else "")
+        limit = "—" if not math.isfinite(q.limit) else f"{q.limit:.4g} {q.unit}"
+        lim.add_row(what, of, f"{static:.3g}", f"{q.peak:.3g} {q.unit}", limit,
+                    "—" if not math.isfinite(q.limit) else f"{100 * q.use:.0f} %", flag)
+    ui.out.print(lim)
+    blk = Table(title="Block setups (sweep check)", title_justify="left")
+    for col in ("nperseg", "blocks", "df [Hz]", "resolves", "drop-outs [Hz]", ""):
+        blk.add_column(col, justify="right" if col in ("nperseg", "blocks", "df [Hz]")
+                       else "left")
+    for b in d.blocks:
+        drops = ", ".join(f"{a:.2f}–{c:.2f}" for a, c in b.dropouts) or "none"
+        blk.add_row(str(b.nperseg), str(b.n_blocks), f"{b.df:.3g}",
+                    "yes" if b.resolves else "no", drops, "chosen" if b.chosen else "")
+    ui.out.print(blk)
+    coh = Table(title=f"Expected coherence over {d.first_line:.2f}–{ex.f_high:g} Hz "
+                "(linear robot, sensor noise and A/D only)", title_justify="left")
+    for col in ("sensor", "mean γ²", "lowest γ²", f"lines < {frf.min_coherence:g}"):
+        coh.add_column(col, justify="left" if col == "sensor" else "right")
+    for c in d.coherence:
+        coh.add_row(c.sensor, f"{c.mean:.3f}", f"{c.minimum:.3f}", _pct(c.low_lines))
+    ui.out.print(coh)
+    for note in d.notes:
+        ui.out.print(f"- {note}", markup=False, highlight=False, soft_wrap=True)

@@ -1,0 +1,116 @@
+"""Test design and signature libraries for a robot model: ``jointscope plan design`` and
+``jointscope signatures build`` (registered by :func:`register`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from jointscope.cli import render
+from jointscope.cli.common import JsonOption, _flag, _info, add_command, new_app
+from jointscope.errors import ConfigError
+
+
+def register(app: typer.Typer) -> None:
+    plan_app = new_app(help="Test plans: design one from the robot's twin.")
+    add_command(plan_app, plan_design, "design")
+    app.add_typer(plan_app, name="plan")
+
+
+def _posture(text: str | None) -> list[float] | None:
+    """'0,-30,60' → [0.0, -30.0, 60.0]."""
+    if text is None:
+        return None
+    try:
+        return [float(v) for v in text.replace(" ", "").split(",") if v != ""]
+    except ValueError:
+        raise ConfigError(f"--posture takes joint angles in degrees separated by commas, "
+                          f"got {text!r}") from None
+
+
+def load_design_test(spec: Path, joint: str, posture: list[float] | None,
+                     sample_rate: float):
+    """The linear test of a robot spec: a serial robot if its drive file is beside it, the
+    two-link twin for a spec of model 'twin-2link'."""
+    from jointscope.robot import RobotSpec
+    from jointscope.sim import design
+    from jointscope.sim.twin import TWIN_MODEL
+    from jointscope.sim.urdf import drives_path, load_robot
+
+    if not spec.exists():
+        raise ConfigError(f"no robot spec {spec}")
+    if drives_path(spec).exists():
+        robot = load_robot(spec)
+        if posture is not None and len(posture) != robot.chain.n:
+            raise ConfigError(f"--posture needs {robot.chain.n} angles (one per joint: "
+                              f"{', '.join(robot.joint_names)}), got {len(posture)}")
+        return design.serial_test(robot, robot.joint_names[robot.joint_index(joint)],
+                                  posture, sample_rate)
+    rs = RobotSpec.from_toml(spec)
+    if rs.model != TWIN_MODEL:
+        raise ConfigError(f"{spec}: no drive file {drives_path(spec).name} beside it (write "
+                          "both with 'jointscope robot init --urdf'), and its model is not "
+                          f"the built-in twin {TWIN_MODEL!r}")
+    if joint not in rs.joint_names:
+        raise ConfigError(f"robot {rs.id!r} has no joint {joint!r}; joints are "
+                          f"{', '.join(rs.joint_names)}")
+    if posture is not None and len(posture) != 1:
+        raise ConfigError("--posture of the two-link twin is one angle: the elbow's [deg]")
+    return design.twin_test(joint, posture[0] if posture else 0.0, sample_rate=sample_rate)
+
+
+def plan_design(
+    spec: Annotated[Path, typer.Argument(help="Robot spec (TOML) with its drive file beside "
+                                         "it, as 'jointscope robot init' writes them, or "
+                                         "the two-link twin's spec.", metavar="SPEC")],
+    joint: Annotated[str, typer.Option("--joint", help="The joint to excite.",
+                                       metavar="NAME")],
+    posture: Annotated[str | None, typer.Option(
+        "--posture", help="Joint angles [deg], comma-separated, base to tip (default: the "
+        "drive file's reference posture; the two-link twin: the elbow angle).",
+        metavar="DEGS")] = None,
+    output: Annotated[Path | None, typer.Option(
+        "--output", "-o", help="Plan to write (default: SPEC's folder, "
+        "<spec>.<joint>.plan.toml).", metavar="PLAN.toml")] = None,
+    samples: Annotated[int, typer.Option("--samples", min=256, help="Record length "
+                                         "[samples].")] = 4250,
+    sample_rate: Annotated[float, typer.Option("--sample-rate", help="Control and sampling "
+                                               "rate [Hz].")] = 125.0,
+    force: Annotated[bool, _flag("--force", help="Overwrite an existing plan.")] = False,
+    json_out: JsonOption = False,
+) -> None:
+    """Design a test plan for one joint from the robot's twin, and say why.
+
+    From the twin's linear model at the posture: the resonances each sensor sees; a sweep
+    band that covers them (0 Hz to 1.25 × the highest, at most the Nyquist limit); the
+    largest sweep amplitude that keeps every motor torque (with the gravity torque it
+    carries), the joint's speed and range and the sensors' A/D within their share of the
+    limit; the block length that resolves the narrowest resonance without sweep-check
+    drop-outs; and the coherence a linear robot would give. Also whether each gear's load
+    reverses (else a backlash there cannot show). Writes the plan TOML that 'jointscope
+    analyze --plan' reads. Examples:
+
+      jointscope plan design examples/robots/ur5.toml --joint elbow_joint
+
+      jointscope plan design examples/robots/panda.toml --joint panda_joint4 \
+        --posture 0,0,0,-90,0,90,45 -o p4.toml
+
+      jointscope plan design examples/robot_twin.toml --joint elbow --json
+    """
+    from jointscope.sim.design import design, write_plan
+
+    if not sample_rate > 0:
+        raise ConfigError(f"--sample-rate must be positive, got {sample_rate:g}")
+    test = load_design_test(spec, joint, _posture(posture), sample_rate)
+    d = design(test, n_samples=samples)
+    path = output or spec.with_name(f"{spec.stem}.{d.joint}.plan.toml")
+    if path.exists() and not force:
+        raise ConfigError(f"{path} exists: give --force to overwrite it")
+    write_plan(d, path)
+    if json_out:
+        render.print_json({"plan_file": str(path), **d.to_dict()})
+        return
+    render.print_design(d)
+    _info(f"plan written to {path}")
