@@ -48,6 +48,11 @@ WebhookOption = Annotated[str | None, typer.Option(
 MqttOption = Annotated[str | None, typer.Option(
     "--mqtt", envvar="JOINTSCOPE_MQTT", metavar="URL",
     help="Alerts: publish levels to this broker, mqtt://host:1883 (QoS 1, retained).")]
+AlertsOption = Annotated[Path | None, typer.Option(
+    "--alerts", envvar="JOINTSCOPE_ALERTS", metavar="FILE",
+    help="Alert rules TOML: who is told of which level, by which channel ([[rule]]), and "
+         "the mail server for e-mail ([smtp]; its password from JOINTSCOPE_SMTP_PASSWORD). "
+         "Without it every configured channel gets every change. See docs/service.md.")]
 PlanOption = Annotated[Path | None, typer.Option(
     "--plan", envvar="JOINTSCOPE_PLAN", help="Test plan TOML the workers analyse with "
     "(default: the thesis's procedure).")]
@@ -110,6 +115,7 @@ def serve(
     queue: QueueOption = None,
     webhook: WebhookOption = None,
     mqtt: MqttOption = None,
+    alerts: AlertsOption = None,
 ) -> None:
     """Run the fleet service's HTTP API (docs at /api/v1/docs).
 
@@ -134,7 +140,7 @@ def serve(
 
     config = _config(db_url=db, broker_url=broker, upload_dir=upload_dir,
                      max_upload_bytes=max_upload, plan_file=plan, local_workers=workers,
-                     queue=queue, webhook_url=webhook, mqtt_url=mqtt)
+                     queue=queue, webhook_url=webhook, mqtt_url=mqtt, alert_rules=alerts)
     _log_service()
     store = service.open_store(config.db_url)
     if store.engine.dialect.name == "sqlite":
@@ -169,14 +175,15 @@ def worker(
     queue: QueueOption = None,
     webhook: WebhookOption = None,
     mqtt: MqttOption = None,
+    alerts: AlertsOption = None,
 ) -> None:
     """Run a Celery worker that processes uploaded tests (needs --broker).
 
     Start one per machine (or several); they share the database and the upload directory
-    with the server, and its alert settings (--webhook, --mqtt: a worker records the alerts
-    of the tests it stores; the server sends them). A worker killed mid-job loses nothing:
-    the broker hands the job to another worker, and the file's hash makes the second run
-    find or store the one test.
+    with the server, and its alert settings (--webhook, --mqtt, --alerts: a worker records
+    the alerts of the tests it stores; the server sends them). A worker killed mid-job loses
+    nothing: the broker hands the job to another worker, and the file's hash makes the
+    second run find or store the one test.
     Examples:
 
       jointscope worker --broker redis://mq:6379/0 --db postgresql+psycopg://maint@db/maint
@@ -191,7 +198,7 @@ def worker(
 
     config = _config(db_url=db, broker_url=broker, upload_dir=upload_dir, plan_file=plan,
                      visibility_timeout=visibility_timeout, queue=queue, webhook_url=webhook,
-                     mqtt_url=mqtt)
+                     mqtt_url=mqtt, alert_rules=alerts)
     _log_service()
     note(f"worker: broker {_safe(broker)}, uploads in {config.upload_dir}")
     run_worker(config, concurrency=concurrency)

@@ -1,4 +1,4 @@
-"""Alerts on a change of a test configuration's condition level: webhook and MQTT.
+"""Alerts on a change of a test configuration's condition level: webhook, MQTT, e-mail.
 
 When a job's test becomes the newest assessed test of its configuration and its level
 differs from the one before (or is the first), one alert row per configured channel is
@@ -15,6 +15,12 @@ later with a growing delay, so a receiver that is down never holds up or fails a
   retained, so a subscriber that connects later gets the current level. An alert overtaken
   by a newer one of the same topic is not sent (``superseded``): the retained message must
   be the newest level.
+- E-mail (SMTP, :class:`~jointscope.server.config.SmtpSettings`): a plain-text message to the
+  recipients of every matching rule, subject ``[jointscope] <robot>: <old> → <new> (<meaning>)``;
+  header ``X-Jointscope-Alert`` carries the alert's id.
+
+Which change goes where is the deployment's alert rules (:class:`AlertRules`, ``--alerts``):
+by new level and robot id pattern; without rules every configured channel gets every change.
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ from sqlalchemy.orm import Session
 from jointscope.monitor import service
 from jointscope.monitor.service import IngestOutcome
 from jointscope.monitor.store import Store
-from jointscope.server.config import ServerConfig
+from jointscope.server.config import ServerConfig, SmtpSettings
 from jointscope.server.schema import AlertRow
 
 log = logging.getLogger("jointscope.server")
@@ -56,9 +62,8 @@ def _aware(t: datetime) -> datetime:
 
 
 def channels(config: ServerConfig) -> list[str]:
-    """The alert channels a deployment has configured."""
-    return [name for name, url in (("webhook", config.webhook_url), ("mqtt", config.mqtt_url))
-            if url]
+    """The alert channels a deployment sends on."""
+    return list(config.channels())
 
 
 def on_ingest(store: Store, config: ServerConfig, outcome: IngestOutcome) -> list[int]:
@@ -95,15 +100,17 @@ def _record(store: Store, config: ServerConfig, outcome: IngestOutcome) -> list[
     with Session(store.engine) as s, s.begin():
         done = set(s.scalars(select(AlertRow.channel).where(AlertRow.test_id == a.test)))
         for channel in channels(config):
-            if channel in done:
-                continue
+            to = config.recipients(channel, outcome.robot, a.level)
+            if channel in done or to is None:
+                continue  # recorded by an earlier run of the job, or no rule asks for it
             row = AlertRow(robot_id=outcome.robot, excited_joint=a.excited_joint,
                            config_key=key, test_id=a.test, old_level=old, new_level=a.level,
                            channel=channel, payload="", status="pending", attempts=0,
                            created_at=now, next_attempt_at=now)
             s.add(row)
             s.flush()
-            row.payload = json.dumps({"alert": row.id, **payload})
+            extra = {"to": list(to)} if channel == "email" else {}
+            row.payload = json.dumps({"alert": row.id, **payload, **extra})
             ids.append(row.id)
     log.info("test %s: level %s -> %s, alerts %s", a.test, old, a.level, ids)
     return ids
@@ -172,6 +179,57 @@ def _send_mqtt(config: ServerConfig, topic_name: str, body: bytes) -> None:
         client.loop_stop()
 
 
+def email_message(smtp: SmtpSettings, alert: Mapping[str, Any]):
+    """The e-mail of an alert (payload as recorded): an :class:`email.message.EmailMessage`."""
+    from email.message import EmailMessage
+    from email.utils import formatdate, make_msgid
+
+    old = alert["old_level"] or "first assessment"
+    where = f"{alert['robot']}, {alert['excited_joint']} excited"
+    lines = [f"Robot {alert['robot']}: the condition of its {alert['excited_joint']}-excited "
+             f"test changed from {old} to {alert['level']} — {alert['meaning']}.", ""]
+    if alert.get("located_joint"):
+        kind = f" ({alert['fault_kind']})" if alert.get("fault_kind") else ""
+        lines.append(f"Located at joint {alert['located_joint']}{kind}.")
+    lines += [f"Test {alert['test']}, recorded {alert['recorded_at']}; change score "
+              f"{alert['score']:.2f}." if isinstance(alert.get("score"), int | float) else
+              f"Test {alert['test']}, recorded {alert['recorded_at']}.", "",
+              "The robot's page of the jointscope dashboard has the history and what to do.",
+              f"(alert {alert['alert']}; configuration {alert['config']})"]
+    msg = EmailMessage()
+    msg["Subject"] = f"[jointscope] {where}: {old} → {alert['level']} ({alert['meaning']})"
+    msg["From"] = smtp.sender
+    msg["To"] = ", ".join(alert["to"])
+    msg["Date"] = formatdate(localtime=False)
+    msg["Message-ID"] = make_msgid(domain=smtp.sender.rsplit("@", 1)[1])
+    msg["X-Jointscope-Alert"] = str(alert["alert"])
+    msg.set_content("\n".join(lines))
+    return msg
+
+
+def _send_email(config: ServerConfig, body: bytes) -> None:
+    import smtplib
+    import ssl
+
+    smtp = config.alert_rules.smtp if config.alert_rules else None
+    if smtp is None:
+        raise OSError("no mail server is configured ([smtp] of the alert rules)")
+    alert = json.loads(body)
+    msg = email_message(smtp, alert)
+    context = ssl.create_default_context()
+    cls = smtplib.SMTP_SSL if smtp.ssl else smtplib.SMTP
+    kwargs = {"context": context} if smtp.ssl else {}
+    with cls(smtp.host, smtp.port, timeout=smtp.timeout, **kwargs) as client:
+        if smtp.starttls:
+            client.starttls(context=context)
+        if smtp.username:
+            client.login(smtp.username, smtp.password or "")
+        refused = client.send_message(msg)
+    if refused:  # some recipients refused, the others have it: say who, do not resend
+        log.warning("alert %s: the mail server refused %s", alert["alert"],
+                    ", ".join(sorted(refused)))
+
+
 def deliver_due(store: Store, config: ServerConfig, now: datetime | None = None) -> int:
     """Send every alert that is due, oldest first; returns how many were sent. A failure
     is recorded with the time of the next try."""
@@ -212,6 +270,8 @@ def _deliver(store: Store, config: ServerConfig, alert: AlertRow, now: datetime)
             _send_mqtt(config, topic(alert.robot_id, alert.excited_joint), body)
         elif alert.channel == "webhook":
             _send_webhook(config, alert.id, body)
+        elif alert.channel == "email":
+            _send_email(config, body)
         else:
             raise OSError(f"no channel {alert.channel!r} is configured")
     except Exception as exc:  # network, broker, receiver: try again later
@@ -282,5 +342,5 @@ class Dispatcher:
                 log.exception("alerts: delivery round failed")
 
 
-__all__ = ["SIGNATURE_HEADER", "Dispatcher", "channels", "deliver_due", "list_alerts",
-           "on_ingest", "sign", "topic", "verify_signature"]
+__all__ = ["SIGNATURE_HEADER", "Dispatcher", "channels", "deliver_due", "email_message",
+           "list_alerts", "on_ingest", "sign", "topic", "verify_signature"]
