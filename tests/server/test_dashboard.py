@@ -287,7 +287,7 @@ def test_engineer_signs_in_sees_filters_opens_and_signs_out(live, browser):
 
     page.get_by_label("Show level").select_option("none")
     page.get_by_role("button", name="Filter").click()
-    page.wait_for_url("**/fleet?level=none")
+    page.wait_for_url("**/fleet?level=none*")
     rows = page.locator("table.fleet tbody tr")
     assert rows.count() == 1 and "twin-2" in rows.inner_text()
 
@@ -312,7 +312,7 @@ def test_engineer_signs_in_sees_filters_opens_and_signs_out(live, browser):
     assert "set from tests" in page.locator(".notice.ok").inner_text()
 
     page.goto(f"{url}/alerts")
-    assert page.get_by_role("heading", name="Alerts").is_visible()
+    assert page.get_by_role("heading", name="Alerts", exact=True).is_visible()
     shoot(page, "alerts")
 
     page.get_by_role("button", name="Sign out").click()

@@ -40,7 +40,7 @@ from jointscope.errors import ConfigError, JointscopeError, StoreError
 from jointscope.monitor import service
 from jointscope.monitor.store import Store
 from jointscope.robot import RobotSpec
-from jointscope.server import alerts, auth, dashboard, export, jobs
+from jointscope.server import alerts, auth, dashboard, events, export, jobs
 from jointscope.server.auth import ADMINS, ENGINEERS, READERS, UPLOADERS, Principal
 from jointscope.server.config import API_PREFIX, ServerConfig, safe_url_in
 from jointscope.server.errors import (
@@ -113,6 +113,7 @@ class BaselineIn(BaseModel):
     tests: list[int] | None = Field(None, description="Test ids; default: the last `last` "
                                                       "tests of the newest configuration.")
     last: int = Field(5, ge=2)
+    note: str = Field("", max_length=2000, description="Why these tests (the audit log).")
 
 
 class BaselineOut(BaseModel):
@@ -202,6 +203,8 @@ Reader = Annotated[Principal, Depends(_role(READERS, "read the fleet's data"))]
 Uploader = Annotated[Principal, Depends(_role(UPLOADERS, "upload tests"))]
 Engineer = Annotated[Principal, Depends(_role(ENGINEERS, "set baselines"))]
 Admin = Annotated[Principal, Depends(_role(ADMINS, "manage robots and tokens"))]
+Maintainer = Annotated[Principal, Depends(_role(
+    ENGINEERS, "acknowledge alerts, record repairs or read the audit log"))]
 
 
 # -- helpers -----------------------------------------------------------------------------------
@@ -421,7 +424,8 @@ def _routes() -> APIRouter:
         store = _ctx(request).store
         _robot(store, robot_id)
         try:
-            bid = service.set_baseline(store, robot_id, body.tests, last=body.last)
+            bid = service.set_baseline(store, robot_id, body.tests, last=body.last,
+                                       by=events.by_token(p), note=body.note)
         except StoreError as exc:
             raise BadRequest(str(exc)) from None
         # The baseline's tests: those given, else the newest configuration's last ones.
@@ -693,6 +697,9 @@ def create_app(config: ServerConfig | None = None, *, queue: JobQueue | None = N
     app.state.ctx = ctx
     _install_error_handlers(app)
     app.include_router(_routes(), prefix=PREFIX)
+    app.include_router(events.api_routes(Reader, Maintainer, BadRequest, NotFound),
+                       prefix=PREFIX, responses=_ERRORS)
+    app.include_router(events.dashboard_routes())  # acknowledge, repair, /audit
     app.include_router(dashboard.routes())  # the pages for people: /login, /fleet, …
     app.add_middleware(Guard, max_body=config.max_upload_bytes + _FORM_SLACK)
     return app
