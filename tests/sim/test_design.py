@@ -8,9 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from jointscope.cli import app
 from jointscope.plan import TestPlan
 from jointscope.signal import sweep
 from jointscope.sim.design import MARGINS, design, twin_test
@@ -144,6 +142,10 @@ def test_a_posture_whose_gravity_load_exceeds_the_margin_is_refused(ur5):
 
 
 def _run(*args):
+    from typer.testing import CliRunner
+
+    from jointscope.cli import app
+
     return CliRunner().invoke(app, list(args), env={"COLUMNS": "200"})
 
 

@@ -271,32 +271,95 @@ def builtin_library(model: str) -> SignatureLibrary | None:
         raise StoreError(f"the signature library {name} is corrupt: {exc}") from None
 
 
+#: Folders searched for a model's library file ``<model>.signatures.npz`` (after the
+#: shipped ones): those in this environment variable (``os.pathsep``-separated), then
+#: :func:`user_library_dir`.
+LIBRARY_PATH_ENV = "JOINTSCOPE_SIGNATURES"
+
+
+def library_file_name(model: str) -> str:
+    """The file name of a model's library: ``<model>.signatures.npz``."""
+    return f"{model}.signatures.npz"
+
+
+def user_library_dir() -> Path:
+    """The user's library folder: ``$XDG_DATA_HOME/jointscope/signatures`` (default
+    ``~/.local/share/jointscope/signatures``); ``jointscope signatures build --install``
+    copies a library there."""
+    root = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(root) / "jointscope" / "signatures"
+
+
+def library_dirs() -> list[Path]:
+    """The folders :func:`library_for` searches, in order."""
+    env = os.environ.get(LIBRARY_PATH_ENV, "")
+    return [Path(p) for p in env.split(os.pathsep) if p] + [user_library_dir()]
+
+
+def find_library_file(model: str) -> Path | None:
+    """The first ``<model>.signatures.npz`` in :func:`library_dirs`, or None."""
+    for folder in library_dirs():
+        path = folder / library_file_name(model)
+        if path.is_file():
+            return path
+    return None
+
+
+def read_library(path: str | Path) -> SignatureLibrary:
+    """A library file; StoreError naming it if it cannot be read."""
+    path = Path(path)
+    try:
+        stat = path.stat()
+    except OSError as exc:
+        raise StoreError(f"cannot read the signature library {path}: "
+                         f"{exc.strerror or exc}") from None
+    return _read_library(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+@lru_cache(maxsize=16)
+def _read_library(path: str, mtime: int, size: int) -> SignatureLibrary:
+    try:
+        return SignatureLibrary.from_bytes(Path(path).read_bytes())
+    except (OSError, ValueError, KeyError) as exc:
+        raise StoreError(f"the signature library {path} is corrupt or unreadable: "
+                         f"{exc}") from None
+
+
 def library_for(spec) -> SignatureLibrary | None:
     """The signature library the engine uses for a robot (:class:`jointscope.robot.
-    RobotSpec`): its model's shipped library, None if it has none."""
-    return builtin_library(spec.model) if spec.model else None
+    RobotSpec`): its model's shipped library, else its model's library file in the folders
+    of :func:`library_dirs` (``jointscope signatures build`` writes it), None if neither.
+    A file made for another model than its name says is not used."""
+    if not spec.model:
+        return None
+    lib = builtin_library(spec.model)
+    if lib is not None:
+        return lib
+    path = find_library_file(spec.model)
+    if path is None:
+        return None
+    lib = read_library(path)
+    return lib if lib.model == spec.model else None
 
 
 # -- training from a simulated fleet ----------------------------------------------------------
 
 
 def _analysed_case(job):
-    """Worker: simulate one case of a suite and analyse it. Returns (case, TestResult)."""
+    """Worker: simulate one case of a suite and analyse it with the plan of its excited
+    joint (the suite's; the thesis's by default). Returns (case, TestResult)."""
     from jointscope.analysis import analyze
-    from jointscope.sim.fleet import simulate_case
 
     suite, case = job
-    return case, analyze(simulate_case(suite, case))
+    return case, analyze(suite.simulate(case), suite.plan(case.excited))
 
 
 def fleet_tests(suite, *, workers: int | None = None,
                 on_test: Callable[[int, int], None] | None = None) -> Iterator:
-    """Simulate and analyse every case of a fleet (:class:`jointscope.sim.fleet.Suite`) on
-    ``workers`` processes; yields (Case, TestResult) in the suite's order and calls
-    ``on_test(done, total)`` after each."""
-    from jointscope.sim.fleet import cases
-
-    todo = cases(suite)
+    """Simulate and analyse every case of a fleet (:class:`jointscope.sim.fleet.Suite` or
+    :class:`jointscope.sim.serial_fleet.SerialSuite`) on ``workers`` processes; yields
+    (Case, TestResult) in the suite's order and calls ``on_test(done, total)`` after each."""
+    todo = suite.cases()
     workers = workers or min(2, os.cpu_count() or 1)
     jobs = [(suite, c) for c in todo]
     pool = ProcessPoolExecutor(workers) if workers > 1 else None
@@ -321,11 +384,9 @@ def train_library(suite=None, *, workers: int | None = None,
     centroid. Default fleet: :data:`TRAINING_SUITE`.
     """
     from jointscope.monitor.stack import TestArrays, baseline_of
-    from jointscope.sim.fleet import FAULT_JOINT, FAULT_KIND
-    from jointscope.sim.twin import TWIN_MODEL, twin_robot_spec
 
     suite = suite or training_suite()
-    sensors = [s.name for s in twin_robot_spec().sensors_in_chain_order()]
+    sensors = suite.sensors
     healthy: dict[tuple[int, str], list[TestArrays]] = {}
     faulty: dict[tuple[int, int], dict] = {}
     for case, result in fleet_tests(suite, workers=workers, on_test=on_test):
@@ -344,8 +405,9 @@ def train_library(suite=None, *, workers: int | None = None,
         feats = {e: change_features(entry[e].f, entry[e].frf, entry[e].coherence,
                                     baselines[(case.robot, e)])
                  for e in suite.excitations}
-        sessions.append((case.fault, FAULT_JOINT[case.fault], FAULT_KIND[case.fault], feats))
-    return build_library(TWIN_MODEL, sensors, suite.excitations, sessions)
+        sessions.append((case.fault, suite.fault_joint(case.fault),
+                         suite.fault_kind(case.fault), feats))
+    return build_library(suite.model, sensors, suite.excitations, sessions)
 
 
 def training_suite():

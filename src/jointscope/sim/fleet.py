@@ -27,7 +27,7 @@ from datetime import UTC, datetime, timedelta
 import numpy as np
 
 from jointscope.recording import Recording
-from jointscope.sim.arm import ArmParams
+from jointscope.sim.arm import SENSORS, ArmParams
 from jointscope.sim.scenario import Nuisance, Scenario
 
 #: Rated torque of each joint [N·m at the joint] and catalogue half-gap of the gear [rad].
@@ -96,6 +96,44 @@ class Suite:
         n_faults = sum(len(v) for v in self.severities.values())
         return self.n_robots * len(self.excitations) * (self.n_baseline + self.n_holdout
                                                          + n_faults + len(self.changes))
+
+    # The suite protocol the signature training and the detection benchmark use (shared
+    # with :class:`jointscope.sim.serial_fleet.SerialSuite`).
+
+    @property
+    def model(self) -> str:
+        from jointscope.sim.twin import TWIN_MODEL
+
+        return TWIN_MODEL
+
+    @property
+    def sensors(self) -> list[str]:
+        return list(SENSORS)
+
+    @property
+    def faults(self) -> tuple[str, ...]:
+        return tuple(self.severities)
+
+    def fault_joint(self, fault: str) -> str:
+        return FAULT_JOINT[fault]
+
+    def fault_kind(self, fault: str) -> str:
+        return FAULT_KIND[fault]
+
+    def robot_spec(self, index: int, model: str | None = None):
+        from jointscope.sim.twin import twin_robot_spec
+
+        return twin_robot_spec(robot_id(index), model=model or self.model)
+
+    def plan(self, joint: str) -> None:
+        """The plan of a test: the scenario's (the thesis's), None here."""
+        return None
+
+    def cases(self) -> list[Case]:
+        return cases(self)
+
+    def simulate(self, case: Case) -> Recording:
+        return simulate_case(self, case)
 
 
 @dataclass(frozen=True)

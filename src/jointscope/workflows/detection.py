@@ -12,7 +12,7 @@ condition, one per excited joint). Nothing is mocked: the twin simulates,
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,18 +28,20 @@ from jointscope.monitor.engine import (
 )
 from jointscope.monitor.quantify import ARCMIN, sizes_for
 from jointscope.monitor.results import Assessment
-from jointscope.monitor.signatures import UNMODELLED, fleet_tests, library_for
+from jointscope.monitor.signatures import (
+    UNMODELLED,
+    SignatureLibrary,
+    fleet_tests,
+    library_for,
+)
 from jointscope.monitor.stack import TestArrays, baseline_of
 from jointscope.sim.fleet import (
-    FAULT_JOINT,
-    FAULT_KIND,
     NONFAULT_CHANGES,
     SEVERITY_RANK,
     Case,
     Suite,
-    robot_id,
 )
-from jointscope.sim.twin import TWIN_MODEL, twin_robot_spec
+from jointscope.sim.twin import TWIN_MODEL
 
 __all__ = ["BenchTest", "Suite", "metrics", "run", "sessions_of"]
 
@@ -59,12 +61,29 @@ def run(suite: Suite, *, workers: int | None = None,
         on_test: Callable[[int, int], None] | None = None) -> list[BenchTest]:
     """Simulate the suite and take every test through the engine; one row per test, in
     the suite's order (test ids count from 1 in that order, as a fresh store's would)."""
-    model = UNMODELLED if suite.model_free else TWIN_MODEL
-    specs = {r: twin_robot_spec(robot_id(r), model=model) for r in range(suite.n_robots)}
-    fleet = {r: _Robot(spec) for r, spec in specs.items()}
+    return assess_fleet(suite, fleet_tests(suite, workers=workers, on_test=on_test),
+                        model_free=suite.model_free)
+
+
+def unmodelled(suite) -> str:
+    """The model name a suite's robots are registered under to be assessed model-free."""
+    return UNMODELLED if suite.model == TWIN_MODEL else f"unmodelled-{suite.model}"
+
+
+def assess_fleet(suite, tests: Iterable, *, model_free: bool = False,
+                 library: SignatureLibrary | None = None) -> list[BenchTest]:
+    """Take a simulated fleet's analysed tests ((Case, TestResult) in the suite's order,
+    :func:`jointscope.monitor.signatures.fleet_tests`) through the engine.
+
+    ``model_free``: the robots are registered under a model without a library. Else the
+    engine uses ``library`` if given, or the model's own (:func:`library_for`). One fleet
+    simulated once can so be assessed both ways.
+    """
+    model = unmodelled(suite) if model_free else suite.model
+    fleet = {r: _Robot(suite.robot_spec(r, model=model),
+                       None if model_free else library) for r in range(suite.n_robots)}
     rows = []
-    for test_id, (case, result) in enumerate(
-            fleet_tests(suite, workers=workers, on_test=on_test), 1):
+    for test_id, (case, result) in enumerate(tests, 1):
         a = fleet[case.robot].take(test_id, case, result, suite.n_baseline)
         rows.append(BenchTest(case, test_id, a, {n: dict(ch.indicators)
                                                  for n, ch in result.channels.items()}))
@@ -75,10 +94,10 @@ class _Robot:
     """One robot's state as the store would hold it: its baselines, the scores of each
     configuration's assessed tests, and its tests so far (for the visits)."""
 
-    def __init__(self, spec) -> None:
+    def __init__(self, spec, library: SignatureLibrary | None = None) -> None:
         self.spec = spec
         self.limits = robot_limits(spec)
-        self.library = library_for(spec)
+        self.library = library if library is not None else library_for(spec)
         self.sizes = sizes_for(spec)
         self.sensors = [s.name for s in spec.sensors_in_chain_order()]
         self.healthy: dict[str, list[TestArrays]] = {}
@@ -99,7 +118,7 @@ class _Robot:
                           for i, c, arr in self.tests
                           if c.excited != key and c.excited in self.baselines]
             assessment = assess_test(
-                EngineTest(test_id, case.robot_id, case.excited, case.recorded_at, arrays,
+                EngineTest(test_id, self.spec.id, case.excited, case.recorded_at, arrays,
                            result.plan.resolved_bands(float(arrays.f[-1])),
                            tuple(result.warnings)),
                 self.baselines[key], spec=self.spec, limits=self.limits,
@@ -185,16 +204,59 @@ class VisitOutcome:
     true_size: float | None = None
 
 
-def sessions_of(rows: Sequence[BenchTest]) -> list[VisitOutcome]:
+@dataclass(frozen=True)
+class ThesisMethod:
+    """The thesis's method on a suite: the test exciting ``excited``, rms_ratio below
+    30 Hz at ``sensors`` against each robot's baseline mean + 3σ.
+
+    Two-link arm (thesis §4.5.3): detection by sensor A, the elbow named if C rises more
+    than A. Any serial robot (its generalisation): detection by the sensor that rises most,
+    and the joint that moves that sensor's link named.
+    """
+
+    excited: str
+    sensors: tuple[str, ...]
+    #: The joint named when each sensor rises most (two-link: None, the A/C rule).
+    sensor_joint: Mapping[str, str] | None = None
+
+    @classmethod
+    def of(cls, suite) -> ThesisMethod:
+        if suite.model == TWIN_MODEL or not hasattr(suite, "robot"):
+            return cls("shoulder", ("A", "C"))
+        spec = suite.robot.spec
+        joints = spec.joint_names
+        return cls(suite.excitations[0], tuple(s.name for s in spec.sensors_in_chain_order()),
+                   {s.name: joints[s.link - 1] for s in spec.sensors})
+
+    def score(self, z: Mapping[str, float]) -> float:
+        if not z:
+            return float("nan")
+        return z.get("A", float("nan")) if self.sensor_joint is None else max(z.values())
+
+    def joint(self, z: Mapping[str, float]) -> str | None:
+        if not z:
+            return None
+        if self.sensor_joint is None:
+            return "elbow" if z.get("C", -np.inf) > z.get("A", -np.inf) else "shoulder"
+        return self.sensor_joint[max(z, key=z.get)]
+
+
+def sessions_of(rows: Sequence[BenchTest], suite=None) -> list[VisitOutcome]:
     """One record per assessed visit: its condition, score, diagnosis and the thesis
-    method's z-scores. The visit's diagnosis is that of its last assessed test (which saw
-    every test of the visit)."""
+    method's z-scores (:class:`ThesisMethod`; ``suite`` default the two-link arm's). The
+    visit's diagnosis is that of its last assessed test (which saw every test of the
+    visit)."""
+    thesis_method = ThesisMethod.of(suite) if suite is not None else ThesisMethod(
+        "shoulder", ("A", "C"))
+    kind_of = suite.fault_kind if suite is not None else Suite().fault_kind
     by: dict[tuple[int, int], list[BenchTest]] = {}
     base: dict[tuple[int, str, str], list[float]] = {}
     for r in rows:
         c = r.case
         if c.role == "baseline":
-            for sensor in ("A", "C"):
+            if c.excited != thesis_method.excited:
+                continue
+            for sensor in thesis_method.sensors:
                 base.setdefault((c.robot, c.excited, sensor), []).append(
                     r.indicators[sensor][THESIS_INDICATOR])
         else:
@@ -205,10 +267,10 @@ def sessions_of(rows: Sequence[BenchTest]) -> list[VisitOutcome]:
         d = a.diagnosis
         thesis = {}
         for t in tests:
-            if t.case.excited != "shoulder":
+            if t.case.excited != thesis_method.excited:
                 continue
-            for sensor in ("A", "C"):
-                ref = np.asarray(base[(robot, "shoulder", sensor)], dtype=float)
+            for sensor in thesis_method.sensors:
+                ref = np.asarray(base[(robot, thesis_method.excited, sensor)], dtype=float)
                 sd = float(np.std(ref, ddof=1)) or 1e-12
                 thesis[sensor] = (t.indicators[sensor][THESIS_INDICATOR] - ref.mean()) / sd
         recognised = d is not None and d.recognised
@@ -223,31 +285,32 @@ def sessions_of(rows: Sequence[BenchTest]) -> list[VisitOutcome]:
             common_joint=locate_common(a.joints, a.common, Limits()).joint,
             similarity=None if d is None else d.similarity,
             levels=tuple(t.assessment.level for t in tests),
-            thesis_score=thesis.get("A", float("nan")),
-            thesis_joint=None if not thesis else (
-                "elbow" if thesis.get("C", -np.inf) > thesis.get("A", -np.inf) else "shoulder"),
+            thesis_score=thesis_method.score(thesis),
+            thesis_joint=thesis_method.joint(thesis),
             size=None if fs is None else (fs.value, fs.low, fs.high),
-            true_size=_true_size(first),
+            true_size=_true_size(first, kind_of),
         ))
     return out
 
 
-def _true_size(case: Case) -> float | None:
+def _true_size(case: Case, kind_of: Callable[[str], str]) -> float | None:
     """A case's fault in the unit of its size estimate."""
     if case.role != "fault":
         return None
-    return case.value if FAULT_KIND[case.fault] == "friction" else 2 * case.value * ARCMIN
+    return case.value if kind_of(case.fault) == "friction" else 2 * case.value * ARCMIN
 
 
-def size_metrics(ss: Sequence[VisitOutcome]) -> dict[str, Any]:
+def size_metrics(ss: Sequence[VisitOutcome],
+                 kind_of: Callable[[str], str] | None = None) -> dict[str, Any]:
     """Per fault kind, pooled over its faults: how the size estimates follow the truth.
 
     Spearman of estimate against true size over every visit that got an estimate; the
     median relative error and the 90 % interval's coverage at moderate and high severity.
     """
+    kind_of = kind_of or Suite().fault_kind
     out: dict[str, Any] = {}
     for kind in ("friction", "backlash"):
-        mine = [x for x in ss if x.role == "fault" and FAULT_KIND[x.fault] == kind]
+        mine = [x for x in ss if x.role == "fault" and kind_of(x.fault) == kind]
         sized = [x for x in mine if x.size is not None]
         strong = [x for x in sized if x.severity in ("moderate", "high")]
         if not mine:
@@ -265,9 +328,11 @@ def size_metrics(ss: Sequence[VisitOutcome]) -> dict[str, Any]:
     return out
 
 
-def metrics(rows: Sequence[BenchTest], alert: float = 3.0) -> dict[str, Any]:
-    """Detection quality per fault type and severity, ours and the thesis's side by side."""
-    ss = sessions_of(rows)
+def metrics(rows: Sequence[BenchTest], alert: float = 3.0, suite=None) -> dict[str, Any]:
+    """Detection quality per fault type and severity, ours and the thesis's side by side
+    (``suite``: the fleet's, default the two-link arm's)."""
+    suite = suite if suite is not None else Suite()
+    ss = sessions_of(rows, suite)
     healthy = [x for x in ss if x.fault == "healthy"]
     h_ours = np.array([x.score for x in healthy])
     h_thesis = np.array([x.thesis_score for x in healthy])
@@ -287,7 +352,7 @@ def metrics(rows: Sequence[BenchTest], alert: float = 3.0) -> dict[str, Any]:
     first_healthy = {}
     for x in healthy:
         first_healthy.setdefault(x.robot, x)
-    for fault in FAULT_JOINT:
+    for fault in suite.faults:
         entry: dict[str, Any] = {}
         for sev in ("low", "moderate", "high"):
             pos = [x for x in ss if x.fault == fault and x.severity == sev]
@@ -296,15 +361,16 @@ def metrics(rows: Sequence[BenchTest], alert: float = 3.0) -> dict[str, Any]:
             sc = np.array([x.score for x in pos])
             th = np.array([x.thesis_score for x in pos])
             detected = sc >= alert
-            located = np.array([x.candidate_joint == FAULT_JOINT[fault] for x in pos])
-            common = np.array([x.common_joint == FAULT_JOINT[fault] for x in pos])
+            located = np.array([x.candidate_joint == suite.fault_joint(fault) for x in pos])
+            common = np.array([x.common_joint == suite.fault_joint(fault) for x in pos])
             entry[sev] = {
                 "sessions": len(pos),
                 "auroc": auroc(h_ours, sc), "detection": float(np.mean(detected)),
                 "localisation": float(np.mean(located)),
                 "localisation_detected": float(np.mean(located[detected])) if detected.any()
                 else None,
-                "classification": float(np.mean([x.kind == FAULT_KIND[fault] for x in pos]))
+                "classification": float(np.mean([x.kind == suite.fault_kind(fault)
+                                                 for x in pos]))
                 if any(x.has_kind for x in pos) else None,  # None: no signature library
                 "localisation_common": float(np.mean(common)),
                 "localisation_common_detected": float(np.mean(common[detected]))
@@ -313,7 +379,7 @@ def metrics(rows: Sequence[BenchTest], alert: float = 3.0) -> dict[str, Any]:
                 "thesis": None if not has_thesis else {
                     "auroc": auroc(h_thesis, th),
                     "detection": float(np.mean(th >= THESIS_LIMIT_SIGMA)),
-                    "localisation": float(np.mean([x.thesis_joint == FAULT_JOINT[fault]
+                    "localisation": float(np.mean([x.thesis_joint == suite.fault_joint(fault)
                                                    for x in pos]))},
             }
         per_robot, per_robot_thesis = [], []
@@ -348,7 +414,7 @@ def metrics(rows: Sequence[BenchTest], alert: float = 3.0) -> dict[str, Any]:
                 "similarity_max": max((float(x.similarity) for x in mine
                                        if x.similarity is not None), default=None),
                 "score_median": float(np.median([x.score for x in mine]))}
-    out["quantify"] = size_metrics(ss)
+    out["quantify"] = size_metrics(ss, suite.fault_kind)
     out["targets"] = _check_targets(out)
     return out
 

@@ -1,0 +1,135 @@
+"""A scattered fleet of any serial robot model (sim/serial_fleet.py), its signature library
+(`jointscope signatures build`) and where the engine finds it (monitor.signatures)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pinocchio")
+
+from jointscope.monitor import signatures as sig
+from jointscope.sim.fleet import CATALOGUE_HALF_GAP
+from jointscope.sim.serial_fleet import SerialSuite
+
+ROOT = Path(__file__).resolve().parents[2]
+UR5 = ROOT / "examples" / "robots" / "ur5.toml"
+UPRIGHT = (0.0, -90.0, 0.0, -90.0, 0.0, 0.0)
+
+
+def small(**kw):
+    return SerialSuite(str(UR5), posture_deg=UPRIGHT, n_robots=1, n_baseline=2,
+                       excitations=("shoulder_pan_joint", "wrist_1_joint"),
+                       fault_joints=("wrist_1_joint",), **kw)
+
+
+def test_suite_cases_are_every_joint_fault_and_severity_physical():
+    full = SerialSuite(str(UR5))
+    assert full.excitations == full.robot.joint_names
+    assert len(full.faults) == 12 and full.n_tests == len(full.cases()) == 4 * 6 * (5 + 36)
+    s = small()
+    by = {(c.fault, c.severity): c.value for c in s.cases() if c.role == "fault"}
+    rated = s.robot.drives[3].rated_torque
+    assert by[("wrist_1_joint_friction", "moderate")] == pytest.approx(0.05 * rated)
+    assert by[("wrist_1_joint_backlash", "high")] == pytest.approx(CATALOGUE_HALF_GAP)
+    assert s.fault_joint("wrist_1_joint_backlash") == "wrist_1_joint"
+    assert s.fault_kind("wrist_1_joint_backlash") == "backlash"
+    assert s.robot_spec(3).id == "bench-ur5-03"
+    # Every excited joint's plan is the design's at the suite's posture.
+    from jointscope.sim.design import design, serial_test
+
+    plan = design(serial_test(s.robot, "wrist_1_joint", UPRIGHT)).plan
+    assert s.plan("wrist_1_joint") == plan
+
+
+def test_a_simulated_case_is_its_robot_and_its_fault():
+    s = small()
+    cases = s.cases()
+    healthy, fault = cases[0], next(c for c in cases if c.fault == "wrist_1_joint_friction"
+                                    and c.severity == "high" and c.excited == "wrist_1_joint")
+    rec = s.simulate(healthy)
+    assert rec.metadata["robot_id"] == "bench-ur5-00"
+    assert rec.metadata["excited_joint"] == "shoulder_pan_joint"
+    assert rec.metadata["posture_vector_deg"] == list(UPRIGHT)
+    # Same seed, same test; the same case again gives the same samples.
+    np.testing.assert_array_equal(s.simulate(healthy).data, rec.data)
+    a, b = s.simulate(fault), s.simulate(fault.__class__(**{**fault.__dict__, "role": "holdout",
+                                                            "fault": "healthy"}))
+    # Friction across the excited wrist: the response changes (on the order of 10 %).
+    d = np.abs(a.samples("E") - b.samples("E")).max() / np.abs(b.samples("E")).max()
+    assert d > 0.02
+
+
+def test_library_from_a_small_fleet_and_the_engine_finds_it(tmp_path, monkeypatch):
+    """Two classes at one joint from one robot: the library names the joint, the centroids
+    are unit vectors, and library_for finds the file by the model's name in
+    $JOINTSCOPE_SIGNATURES (not a file named for another model)."""
+    s = small(friction_shares={"high": 0.1}, backlash_shares={"high": 1.0})
+    lib = sig.train_library(s, workers=1)
+    assert lib.model == "ur5" and set(lib.faults) == {"wrist_1_joint_friction",
+                                                     "wrist_1_joint_backlash"}
+    assert set(lib.joints) == {"wrist_1_joint"} and set(lib.kinds) == {"friction", "backlash"}
+    np.testing.assert_allclose(np.linalg.norm(lib.centroids, axis=1), 1.0)
+    assert lib.sensors == tuple("ABCDEF")
+    spec = s.robot_spec(0)
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "home"))
+    monkeypatch.setenv(sig.LIBRARY_PATH_ENV, str(tmp_path))
+    assert sig.library_for(spec) is None
+    lib.save(tmp_path / "ur5.signatures.npz")
+    found = sig.library_for(spec)
+    assert found is not None and found.faults == lib.faults
+    np.testing.assert_array_equal(found.centroids, lib.centroids)
+    other = spec.__class__.from_dict({**spec.to_dict(), "model": "ur10"})
+    assert sig.library_for(other) is None
+    (tmp_path / "ur10.signatures.npz").write_bytes(lib.to_bytes())  # made for the ur5
+    assert sig.library_for(other) is None
+    (tmp_path / "ur5.signatures.npz").write_bytes(b"not a library")
+    from jointscope.errors import StoreError
+
+    with pytest.raises(StoreError, match="corrupt"):
+        sig.library_for(spec)
+
+
+def _run(*args, env=None):
+    from typer.testing import CliRunner
+
+    from jointscope.cli import app
+
+    return CliRunner().invoke(app, list(args), env={"COLUMNS": "200", **(env or {})})
+
+
+def test_signatures_build_writes_the_library_beside_the_spec(tmp_path):
+    import shutil
+
+    for name in ("ur5.toml", "ur5.drives.toml"):
+        shutil.copy(UR5.with_name(name), tmp_path / name)
+    text = (tmp_path / "ur5.drives.toml").read_text()
+    urdf = (UR5.parent / "../../tests/data/urdf/ur5_robot.urdf").resolve()
+    (tmp_path / "ur5.drives.toml").write_text(text.replace(
+        'urdf = "../../tests/data/urdf/ur5_robot.urdf"', f'urdf = "{urdf}"'))
+    spec = tmp_path / "ur5.toml"
+    home = tmp_path / "home"
+    res = _run("signatures", "build", str(spec), "--robots", "1", "--joints", "wrist_3_joint",
+               "--posture", ",".join(f"{v:g}" for v in UPRIGHT), "--install", "--json",
+               env={"XDG_DATA_HOME": str(home)})
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["library"] == str(tmp_path / "ur5.signatures.npz")
+    assert out["tests"] == 1 * 1 * (5 + 6) and len(out["classes"]) == 2
+    lib = sig.read_library(tmp_path / "ur5.signatures.npz")
+    assert lib.excitations == ("wrist_3_joint",)
+    assert (home / "jointscope" / "signatures" / "ur5.signatures.npz").exists()
+    res = _run("signatures", "build", str(spec), "--robots", "1")
+    assert res.exit_code == 2 and "--force" in res.output
+
+
+@pytest.mark.parametrize("args, message", [
+    (["nothere.toml"], "no robot spec"),
+    ([str(ROOT / "examples" / "robot_twin.toml")], "no drive file"),
+    ([str(UR5), "--joints", "knee"], "has no joint 'knee'"),
+])
+def test_signatures_build_errors_are_one_line(args, message):
+    res = _run("signatures", "build", *args)
+    assert res.exit_code == 2, res.output
+    assert message in res.output and len(res.output.strip().splitlines()) == 1
