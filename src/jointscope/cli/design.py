@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from jointscope.cli import render
-from jointscope.cli.common import JsonOption, _flag, _info, add_command, new_app
+from jointscope.cli.common import JsonOption, _flag, _info, _progress, add_command, new_app
 from jointscope.errors import ConfigError
 
 
@@ -17,6 +17,10 @@ def register(app: typer.Typer) -> None:
     plan_app = new_app(help="Test plans: design one from the robot's twin.")
     add_command(plan_app, plan_design, "design")
     app.add_typer(plan_app, name="plan")
+    sig_app = new_app(help="Fault-signature libraries of robot models (friction vs backlash, "
+                      "which joint).")
+    add_command(sig_app, signatures_build, "build")
+    app.add_typer(sig_app, name="signatures")
 
 
 def _posture(text: str | None) -> list[float] | None:
@@ -114,3 +118,107 @@ def plan_design(
         return
     render.print_design(d)
     _info(f"plan written to {path}")
+
+
+def signatures_build(
+    spec: Annotated[Path, typer.Argument(help="Robot spec (TOML) with its drive file beside "
+                                         "it.", metavar="SPEC")],
+    robots: Annotated[int, typer.Option("--robots", min=1, help="Robots in the simulated "
+                                        "training fleet.")] = 4,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Worker processes.")] = 1,
+    posture: Annotated[str | None, typer.Option(
+        "--posture", help="Joint angles [deg] of every test, comma-separated (default: the "
+        "drive file's reference posture). Test the real robots at the same posture.",
+        metavar="DEGS")] = None,
+    output: Annotated[Path | None, typer.Option(
+        "--output", "-o", help="Library file (default: <model>.signatures.npz beside SPEC).",
+        metavar="FILE")] = None,
+    joints: Annotated[str | None, typer.Option(
+        "--joints", help="Only these joints, comma-separated: excited in each visit and "
+        "given faults (default: every joint).", metavar="NAMES")] = None,
+    install: Annotated[bool, _flag("--install", help="Also copy it to the user's library "
+                                   "folder, which the engine always searches.")] = False,
+    force: Annotated[bool, _flag("--force", help="Overwrite an existing library.")] = False,
+    json_out: JsonOption = False,
+) -> None:
+    """Build a robot model's fault-signature library from a simulated fleet of its twin.
+
+    Simulates ROBOTS scattered robots of the model (drive parameters ±5 %, sensor noise,
+    amplitude jitter), each with 5 healthy visits for its baselines and, at every joint,
+    added friction (2.5, 5, 10 % of the rated torque) and backlash (0.25, 0.5, 1 × a
+    3 arcmin gear) — a visit excites every joint with the plan 'jointscope plan design'
+    makes for it — and averages each fault's change pattern into the library the engine
+    classifies with (which joint, friction or backlash). Written as <model>.signatures.npz
+    beside SPEC; the engine finds it in the folders of $JOINTSCOPE_SIGNATURES and in the
+    user's library folder (--install). A 6-axis model with 4 robots: about 1000 tests.
+    Examples:
+
+      jointscope signatures build examples/robots/ur5.toml --posture 0,-90,0,-90,0,0 -j 2
+
+      jointscope signatures build panda.toml --robots 2 --install
+    """
+    import shutil
+    import time
+
+    from jointscope.monitor.signatures import (
+        LIBRARY_PATH_ENV,
+        library_file_name,
+        train_library,
+        user_library_dir,
+    )
+    from jointscope.sim.serial_fleet import SerialSuite
+    from jointscope.sim.urdf import drives_path
+
+    if not spec.exists():
+        raise ConfigError(f"no robot spec {spec}")
+    if not drives_path(spec).exists():
+        raise ConfigError(f"{spec}: no drive file {drives_path(spec).name} beside it (write "
+                          "both with 'jointscope robot init --urdf')")
+    angles = _posture(posture)
+    chosen = tuple(j.strip() for j in joints.split(",") if j.strip()) if joints else ()
+    suite = SerialSuite(str(spec), posture_deg=None if angles is None else tuple(angles),
+                        n_robots=robots, n_holdout=0, seed=TRAINING_SEED,
+                        excitations=chosen, fault_joints=chosen)
+    path = output or spec.with_name(library_file_name(suite.model))
+    if path.exists() and not force:
+        raise ConfigError(f"{path} exists: give --force to overwrite it")
+    for joint in suite.excitations:
+        suite.plan(joint)  # a posture the design refuses fails here, before the fleet
+    start = time.perf_counter()
+    with _progress(hidden=json_out) as progress:
+        task = progress.add_task(f"simulating the {suite.model} fleet", total=suite.n_tests)
+        lib = train_library(suite, workers=jobs,
+                            on_test=lambda done, total: progress.update(task, completed=done))
+    seconds = time.perf_counter() - start
+    tmp = path.with_name(path.name + ".part")
+    try:
+        tmp.write_bytes(lib.to_bytes())
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ConfigError(f"cannot write {path}: {exc.strerror or exc}") from None
+    installed = None
+    if install:
+        folder = user_library_dir()
+        folder.mkdir(parents=True, exist_ok=True)
+        installed = folder / library_file_name(suite.model)
+        shutil.copyfile(path, installed)
+    if json_out:
+        render.print_json({"library": str(path), "installed": None if installed is None
+                           else str(installed), "model": lib.model, "tests": suite.n_tests,
+                           "robots": robots, "jobs": jobs, "seconds": round(seconds, 1),
+                           "classes": list(lib.faults), "sessions_per_class": lib.n_sessions,
+                           "excitations": list(lib.excitations), "sensors": list(lib.sensors),
+                           "posture_deg": None if angles is None else angles})
+        return
+    _info(f"{lib.model}: {len(lib.faults)} fault classes from {lib.n_sessions} visits each "
+          f"({suite.n_tests} tests in {seconds:.0f} s on {jobs} "
+          f"{'process' if jobs == 1 else 'processes'}); written to {path}")
+    where = str(installed) if installed else (
+        f"set {LIBRARY_PATH_ENV}={path.parent.resolve()} for the engine to use it (or "
+        "--install)")
+    _info(f"the engine finds it for model {lib.model!r}: {where}")
+
+
+#: Seed of the training fleets (disjoint from the detection benchmark's robots and noise).
+TRAINING_SEED = 777
