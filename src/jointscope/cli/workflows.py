@@ -48,6 +48,17 @@ def demo(
         "--model-free", help="Register the twin as a robot model without fault signatures: "
         "the joint then comes from the test that changed every sensor alike, and no kind is "
         "named (what any other robot gets).")] = False,
+    serve: Annotated[bool, _flag(
+        "--serve", help="Instead: start a local fleet service (SQLite in --out, in-process "
+        "worker), upload a fleet of four twin robots with different faults through its API, "
+        "print the dashboard's URL and a user to sign in as, and serve until Ctrl-C.")] = False,
+    port: Annotated[int, typer.Option("--port", min=0, max=65535, help="--serve: the port on "
+                                      "127.0.0.1 (0: any free one).")] = 8765,
+    no_browser: Annotated[bool, _flag("--no-browser", help="--serve: do not open a "
+                                      "browser.")] = False,
+    serve_for: Annotated[float | None, typer.Option(
+        "--serve-for", min=0, hidden=True, help="--serve: stop after this many seconds "
+        "(for tests).")] = None,
 ) -> None:
     """The maintenance workflow on the digital twin, end to end.
 
@@ -65,7 +76,13 @@ def demo(
       jointscope demo --fault elbow_backlash --weeks 8 -o backlash-demo
 
       jointscope demo --model-free -o model-free-demo
+
+      jointscope demo --serve   (the fleet in the browser's dashboard)
     """
+    if serve:
+        _serve_demo(out_dir, port=port, weeks=min(weeks, 4), open_browser=not no_browser,
+                    serve_for=serve_for)
+        return
     # The spinner starts before the imports, which take a second or two themselves.
     spinner = ui.err.status("simulating the 5 baseline visits…")
     if not (json_out or ui.quiet):
@@ -97,6 +114,34 @@ def demo(
     _info(f"database: {db_path}   (jointscope status --db sqlite:///{db_path})")
     if report is not None:
         _info(f"report:   {report}   (open it in a browser)")
+
+
+def _serve_demo(out_dir: Path, **options: Any) -> None:
+    """``demo --serve``: the fleet uploaded to a local service, its URL printed."""
+    from jointscope.cli.common import import_extra
+
+    import_extra("uvicorn", "server", "--serve needs")
+    from jointscope.workflows.serve import serve_demo
+
+    spinner = ui.err.status("starting the local fleet service…")
+    spinner.start()
+
+    def progress(text: str) -> None:
+        spinner.update(f"simulating and uploading the fleet's tests through the API: {text}…")
+
+    def ready(demo) -> None:
+        spinner.stop()
+        ui.out.print(f"The demo fleet ({', '.join(demo.robots)}; {demo.tests} tests) is "
+                     f"served at:\n\n  {demo.url}/fleet\n\nSign in as [bold]{demo.user}"
+                     f"[/bold] with the password [bold]{demo.password}[/bold] "
+                     f"(an engineer). Data in {demo.folder}. Ctrl-C stops the service.",
+                     highlight=False)
+
+    try:
+        serve_demo(out_dir, progress=progress, on_ready=ready, **options)
+    finally:
+        spinner.stop()
+    _info("stopped.")
 
 
 def _run_demo_live(table: Table, spinner: Status, out_dir: Path, **options: Any) -> None:
