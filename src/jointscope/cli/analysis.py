@@ -156,7 +156,8 @@ def simulate(
     ] = 1,
     json_out: JsonOption = False,
 ) -> None:
-    """Simulate excitation tests on the digital twin of the two-link arm.
+    """Simulate excitation tests on a digital twin: the two-link arm, or any serial robot
+    (a scenario that names its robot spec, e.g. examples/ur5.toml).
 
     Writes one native recording, or with --repeat N the files NAME_000.h5 … NAME_{N-1}.h5
     with seeds seed, seed+1, …. Examples:
@@ -164,11 +165,13 @@ def simulate(
       jointscope simulate examples/healthy.toml -o healthy.h5
 
       jointscope simulate examples/elbow_friction.toml -o worn.h5 --set seed=3 --repeat 10
+
+      jointscope simulate examples/ur5.toml -o ur5.h5 --set test.excited=wrist_1_joint
     """
     from jointscope import io
-    from jointscope.sim.scenario import Scenario
+    from jointscope.sim.serial_scenario import load_scenario
 
-    scenario = Scenario.from_toml(scenario_file)
+    scenario = load_scenario(scenario_file)
     changes = parse_overrides(overrides)
     if changes:
         scenario = scenario.with_overrides(changes)
