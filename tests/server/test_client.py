@@ -53,7 +53,7 @@ def test_store_and_forward(live_server, tokens, recordings, tmp_path, db):
     spool = tmp_path / "spool"
     down = f"http://127.0.0.1:{free_port()}"
     code, out, err = run(str(recordings[0]), "--server", down, "--spool", str(spool),
-                         "--new-config", token=tokens["robot"])
+                         "--new-config", "--retries", "0", token=tokens["robot"])
     assert code == 2 and out == ""
     assert "cannot reach" in err and "kept in the spool" in err and len(err.splitlines()) == 1
     assert len([p for p in spool.iterdir() if p.suffix == ".h5"]) == 1

@@ -362,7 +362,6 @@ def token_revoke(
 
 
 def upload(
-    files: Annotated[list[Path], typer.Argument(help="Recordings to upload.")],
     server: Annotated[str, typer.Option(
         "--server", envvar="JOINTSCOPE_SERVER", metavar="URL",
         help="The service, e.g. https://maint.example.com.")],
@@ -386,8 +385,14 @@ def upload(
     wait: Annotated[float, typer.Option(
         "--wait", metavar="S", help="Seconds to wait for each job's outcome (0: do not).")
     ] = 120.0,
+    retries: Annotated[int, typer.Option(
+        "--retries", min=0, metavar="N",
+        help="Tries more while the server cannot take a file now (down, restarting, 5xx), "
+             "1, 2, 4 … s apart; then the file is reported (and stays in --spool).")] = 3,
     json_out: Annotated[bool, _flag("--json", help="One JSON object per file (JSON Lines).")
                         ] = False,
+    files: Annotated[list[Path] | None, typer.Argument(
+        help="Recordings to upload (none: send what waits in --spool).")] = None,
 ) -> None:
     """Upload recordings to the fleet service and print each job's outcome.
 
@@ -395,19 +400,26 @@ def upload(
     the server has accepted it; a file the server cannot take now (network, 5xx) stays and
     is sent first by the next run, so nothing recorded is lost while the link is down.
     Files the server refuses (4xx: bad fields, unknown robot) are reported and not kept.
-    Exit code 2 if any file failed. Examples:
+    Without files, sends what waits in the spool (a cron job's flush). Exit code 2 if any
+    file failed. Examples:
 
       JOINTSCOPE_TOKEN=jst_... jointscope upload week07.h5 --server https://maint.example.com
 
       jointscope upload /data/new/*.h5 --server http://127.0.0.1:8000 --spool /var/spool/jointscope
+
+      jointscope upload --server http://127.0.0.1:8000 --spool /var/spool/jointscope
     """
+    if not files and spool is None:
+        raise ConfigError("name the recordings to upload, or give --spool DIR to send what "
+                          "waits there")
     _server()
     from jointscope.server import client
 
     fields = {"robot_id": robot, "excited_joint": excited_joint, "posture_deg": posture,
               "recorded_at": recorded_at, "new_config": new_config}
     failed = 0
-    for result in client.upload_all(server, token, files, fields, spool=spool, wait=wait):
+    for result in client.upload_all(server, token, files or [], fields, spool=spool,
+                                    wait=wait, retries=retries):
         failed += not result.ok
         if result.job is not None:
             _job_line(result.job, json_out, result.name)

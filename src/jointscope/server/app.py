@@ -53,6 +53,7 @@ from jointscope.server.errors import (
     Unauthenticated,
     Unavailable,
 )
+from jointscope.server.fields import PathId, RowId
 from jointscope.server.queue import CeleryQueue, JobQueue, LocalWorker
 
 log = logging.getLogger("jointscope.server")
@@ -110,7 +111,7 @@ class JobOut(BaseModel):
 
 class BaselineIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    tests: list[int] | None = Field(None, description="Test ids; default: the last `last` "
+    tests: list[RowId] | None = Field(None, description="Test ids; default: the last `last` "
                                                       "tests of the newest configuration.")
     last: int = Field(5, ge=2)
     note: str = Field("", max_length=2000, description="Why these tests (the audit log).")
@@ -442,8 +443,14 @@ def _routes() -> APIRouter:
         with a job to poll at ``/jobs/{id}``. The same file uploaded again is the same
         test: its job completes with the stored test."""
         limit = _ctx(request).config.max_upload_bytes
-        async with request.form(max_files=1, max_fields=len(UPLOAD_FIELDS),
-                                max_part_size=64 * 1024) as form:
+        try:
+            # A few fields more than there are, so an unknown one is named below.
+            form = await request.form(max_files=1, max_fields=len(UPLOAD_FIELDS) + 4,
+                                      max_part_size=64 * 1024)
+        except StarletteHTTPException as exc:  # Starlette's 400 for a malformed form
+            raise BadRequest(f"the upload is not a well-formed multipart form: "
+                             f"{exc.detail}") from None
+        try:
             unknown = sorted(k for k in form if k not in (*UPLOAD_FIELDS, "file"))
             if unknown:
                 raise BadRequest(f"unknown upload fields {', '.join(map(repr, unknown))}; "
@@ -455,6 +462,8 @@ def _routes() -> APIRouter:
                 raise TooLarge(f"the file is larger than the server's limit of {limit} bytes")
             text = {k: v for k, v in form.items() if isinstance(v, str)}
             info = await run_in_threadpool(_accept_upload, _ctx(request), p, text, file)
+        finally:
+            await form.close()
         response.headers["Location"] = f"{PREFIX}/jobs/{info.id}"
         return JobOut(**info.to_dict())
 
@@ -469,12 +478,12 @@ def _routes() -> APIRouter:
         return JobOut(**info.to_dict())
 
     @r.get("/tests/{test_id}", tags=["tests"])
-    def get_test(request: Request, test_id: int, p: Reader) -> dict[str, Any]:
+    def get_test(request: Request, test_id: PathId, p: Reader) -> dict[str, Any]:
         """A stored test's summary: identity, configuration, plan, metadata, warnings."""
         return _test(_ctx(request).store, test_id).to_dict()
 
     @r.get("/tests/{test_id}/assessment", tags=["condition"])
-    def get_assessment(request: Request, test_id: int, p: Reader) -> dict[str, Any]:
+    def get_assessment(request: Request, test_id: PathId, p: Reader) -> dict[str, Any]:
         """A test's assessment: level, score, located joint and fault kind, per-sensor
         scores, trend."""
         store = _ctx(request).store
@@ -515,7 +524,7 @@ def _routes() -> APIRouter:
                            for t in auth.list_tokens(_ctx(request).store)]}
 
     @r.delete("/tokens/{token_id}", tags=["tokens"], response_model=TokenOut)
-    def revoke_token(request: Request, token_id: int, p: Admin) -> TokenOut:
+    def revoke_token(request: Request, token_id: PathId, p: Admin) -> TokenOut:
         """Revoke a token, at once."""
         try:
             return TokenOut(**auth.revoke_token(_ctx(request).store, token_id).to_dict())

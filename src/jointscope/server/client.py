@@ -24,6 +24,11 @@ from jointscope.server.config import API_PREFIX
 
 #: Answers after which a spooled file is kept for the next run (the cause is not the file).
 RETRY_STATUSES = frozenset({401, 403, 408, 425, 429, 500, 502, 503, 504})
+#: Answers worth trying again within the run, after a pause (a restart, a broker coming
+#: back); a refused token is not one of them: it stays refused until someone changes it.
+TRANSIENT_STATUSES = RETRY_STATUSES - {401, 403}
+#: The longest pause between two tries of one file [s].
+MAX_BACKOFF = 30.0
 _SIDECAR = ".fields.json"
 
 
@@ -102,8 +107,8 @@ def _message(r: httpx.Response) -> str:
 
 
 def upload_all(server: str, token: str, files: Sequence[Path], fields: Mapping[str, Any], *,
-               spool: Path | None = None, wait: float = 120.0,
-               timeout: float = 60.0) -> Iterator[UploadResult]:
+               spool: Path | None = None, wait: float = 120.0, timeout: float = 60.0,
+               retries: int = 3, backoff: float = 1.0) -> Iterator[UploadResult]:
     """Upload each file (and what waits in the spool) and yield its result as it is known.
 
     Parameters
@@ -119,6 +124,12 @@ def upload_all(server: str, token: str, files: Sequence[Path], fields: Mapping[s
         Store-and-forward folder.
     wait : float
         Seconds to wait for each job to finish (0: yield it queued).
+    timeout : float
+        Seconds for one request.
+    retries : int
+        Tries more for a file the server cannot take now (no connection, 408/425/429/5xx),
+        after ``backoff``, 2·``backoff``, 4·``backoff`` … seconds (at most 30 s apart);
+        then it is reported (and stays in the spool).
     """
     base = server.rstrip("/") + API_PREFIX
     items = _spool(spool, files, fields) if spool else [_Item(f, f.name, fields)
@@ -129,13 +140,10 @@ def upload_all(server: str, token: str, files: Sequence[Path], fields: Mapping[s
             if not item.path.is_file():
                 yield UploadResult(item.name, False, error=f"no such file: {item.path}")
                 continue
-            try:
-                with open(item.path, "rb") as fh:
-                    r = http.post(f"{base}/tests", files={"file": (item.name, fh)},
-                                  data=_form(item.fields))
-            except httpx.HTTPError as exc:
+            r = _post(http, f"{base}/tests", item, retries, backoff)
+            if isinstance(r, httpx.HTTPError):
                 yield UploadResult(item.name, False, error=f"cannot reach {server}: "
-                                   f"{exc.__class__.__name__}", spooled=item.spooled)
+                                   f"{r.__class__.__name__}", spooled=item.spooled)
                 continue
             if r.status_code != 202:
                 keep = item.spooled and r.status_code in RETRY_STATUSES
@@ -158,4 +166,22 @@ def upload_all(server: str, token: str, files: Sequence[Path], fields: Mapping[s
             yield UploadResult(item.name, job["status"] != "failed", job, job.get("error"))
 
 
-__all__ = ["RETRY_STATUSES", "UploadResult", "upload_all"]
+def _post(http: httpx.Client, url: str, item: _Item, retries: int,
+          backoff: float) -> httpx.Response | httpx.HTTPError:
+    """Send one file, trying again after a pause while the server cannot take it now."""
+    for attempt in range(retries + 1):
+        if attempt:
+            time.sleep(min(MAX_BACKOFF, backoff * 2 ** (attempt - 1)))
+        try:
+            with open(item.path, "rb") as fh:
+                r = http.post(url, files={"file": (item.name, fh)}, data=_form(item.fields))
+        except httpx.HTTPError as exc:
+            outcome: httpx.Response | httpx.HTTPError = exc
+            continue
+        outcome = r
+        if r.status_code not in TRANSIENT_STATUSES:
+            break
+    return outcome
+
+
+__all__ = ["RETRY_STATUSES", "TRANSIENT_STATUSES", "UploadResult", "upload_all"]

@@ -24,6 +24,7 @@ from jointscope.monitor.maintenance import MAX_NOTE
 from jointscope.server import dashboard as dash
 from jointscope.server import users
 from jointscope.server.auth import ENGINEERS, Principal
+from jointscope.server.fields import RowId
 
 log = logging.getLogger("jointscope.server.events")
 
@@ -134,7 +135,7 @@ def dashboard_routes() -> APIRouter:
 
 class AcknowledgeIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    test: int = Field(description="A test of the open alert (its first, usually).")
+    test: RowId = Field(description="A test of the open alert (its first, usually).")
     note: str = Field("", max_length=MAX_NOTE)
 
 
