@@ -313,7 +313,9 @@ def print_detection(m: Mapping[str, Any]) -> None:
     method beside), then the healthy visits, Spearman per fault, the non-joint changes and
     the targets."""
     h = m["healthy"]
-    table = Table(title=f"detection on {m['suite']['n_robots']} twin robots "
+    table = Table(title=f"detection on {m['suite']['n_robots']} "
+                        f"{m['suite'].get('label', 'twin')} robots"
+                        f"{m['suite'].get('variant', '')} "
                         f"({m['seconds']:.0f} s); alert limit {m['alert']:g}",
                   title_justify="left")
     for col in ("fault", "severity", "AUROC", "detected", "located", "kind",

@@ -193,8 +193,18 @@ def bench_detection(
                                    "visits each (about 15 s; what CI runs).")] = False,
     robots: Annotated[int | None, typer.Option("--robots", min=2, help="Robots in the fleet "
                                                "(default 12).")] = None,
-    posture: Annotated[float, typer.Option("--posture", help="Elbow angle [deg] of every "
-                                           "test (the signatures are made at 0).")] = 0.0,
+    posture: Annotated[str | None, typer.Option(
+        "--posture", help="The twin: elbow angle [deg] of every test (the signatures are made "
+        "at 0). A serial model: joint angles [deg], comma-separated (default: the arm "
+        "upright, as its library).", metavar="DEG[S]")] = None,
+    model: Annotated[str, typer.Option(
+        "--model", help="twin-2link (the two-link twin), ur5 or panda (examples/robots), or "
+        "the model of --spec.", metavar="NAME")] = "twin-2link",
+    spec: Annotated[Path | None, typer.Option(
+        "--spec", help="Any serial robot model: its spec with the drive file beside it (its "
+        "library, if built, beside it too).", metavar="SPEC")] = None,
+    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes "
+                                             "(default: up to 2).")] = None,
     excited: Annotated[str, typer.Option("--excited", help="Excited joints of a visit, "
                                          "comma-separated.")] = "shoulder,elbow",
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Write the metrics as "
@@ -207,6 +217,11 @@ def bench_detection(
     """Detection quality: a fleet of twin robots with friction and backlash at three
     severities, through ingest and assessment.
 
+    The two-link twin by default; --model ur5 or panda (or --spec) for a serial robot
+    model: 10 robots, every joint excited in a visit, friction and backlash at every joint,
+    15 held-out healthy visits per robot — assessed with the model's signature library
+    ('jointscope signatures build') and model-free, from one simulation.
+
     Per fault type and severity: AUROC of the score against held-out healthy visits,
     detection at the alert limit, localisation, friction-versus-backlash classification,
     Spearman of score with severity — and the thesis's method (rms_ratio at location A
@@ -217,6 +232,8 @@ def bench_detection(
       jointscope bench detection --reduced --json
 
       jointscope bench detection --model-free --excited shoulder
+
+      jointscope bench detection --model ur5 -j 2 -o ur5-detection.json
     """
     import dataclasses
     import json
@@ -224,11 +241,20 @@ def bench_detection(
 
     from jointscope.workflows.detection import Suite, metrics, run
 
+    if spec is not None or model not in ("twin-2link", "twin"):
+        _bench_serial(model, spec, reduced=reduced, robots=robots, posture=posture,
+                      jobs=jobs, output=output, json_out=json_out)
+        return
     suite = Suite.reduced() if reduced else Suite()
     if robots is not None:
         suite = dataclasses.replace(suite, n_robots=robots)
     if posture:
-        suite = dataclasses.replace(suite, posture=posture)
+        try:
+            angle = float(posture)
+        except ValueError:
+            raise ConfigError(f"--posture of the twin is the elbow angle [deg], got "
+                              f"{posture!r}") from None
+        suite = dataclasses.replace(suite, posture=angle)
     joints = tuple(j.strip() for j in excited.split(",") if j.strip())
     if not joints or any(j not in ("shoulder", "elbow") for j in joints):
         raise ConfigError(f"--excited takes shoulder and/or elbow, got {excited!r}")
@@ -236,7 +262,8 @@ def bench_detection(
     start = time.perf_counter()
     with _progress(hidden=json_out) as progress:
         task = progress.add_task("simulating, ingesting, assessing", total=suite.n_tests)
-        rows = run(suite, on_test=lambda done, total: progress.update(task, completed=done))
+        rows = run(suite, workers=jobs,
+                   on_test=lambda done, total: progress.update(task, completed=done))
     m = metrics(rows)
     m["seconds"] = time.perf_counter() - start
     m["suite"] = {k: v for k, v in dataclasses.asdict(suite).items() if k != "severities"}
@@ -248,4 +275,75 @@ def bench_detection(
     else:
         render.print_detection(m)
     if not m["targets"]["all_met"]:
+        raise typer.Exit(1)
+
+
+#: The example models of ``bench detection --model``.
+EXAMPLE_MODELS = ("ur5", "panda")
+
+
+def _bench_serial(model: str, spec: Path | None, *, reduced: bool, robots: int | None,
+                  posture: str | None, jobs: int | None, output: Path | None,
+                  json_out: bool) -> None:
+    """``bench detection`` of a serial robot model: with its library and model-free."""
+    import dataclasses
+    import json
+    import time
+
+    from jointscope.sim.serial_fleet import SerialSuite
+    from jointscope.workflows.detection import BENCH_POSTURES, run_serial
+
+    if spec is None:
+        if model not in EXAMPLE_MODELS:
+            raise ConfigError(f"--model takes twin-2link, {' or '.join(EXAMPLE_MODELS)}; for "
+                              "another robot give its spec with --spec")
+        spec = Path(__file__).resolve().parents[3] / "examples" / "robots" / f"{model}.toml"
+        if not spec.exists():
+            raise ConfigError(f"the example robot {spec} is not here (a source checkout has "
+                              "it); give the spec with --spec")
+    if posture is not None:
+        try:
+            angles = tuple(float(v) for v in posture.split(",") if v.strip())
+        except ValueError:
+            raise ConfigError(f"--posture takes joint angles [deg] separated by commas, got "
+                              f"{posture!r}") from None
+    else:
+        angles = BENCH_POSTURES.get(model if spec is None else spec.stem)
+    suite = SerialSuite(str(spec), posture_deg=angles, n_robots=10, n_holdout=15)
+    if reduced:
+        suite = dataclasses.replace(suite, n_robots=2, n_holdout=2)
+    if robots is not None:
+        suite = dataclasses.replace(suite, n_robots=robots)
+    for joint in suite.excitations:
+        suite.plan(joint)  # a posture the design refuses fails here
+    start = time.perf_counter()
+    with _progress(hidden=json_out) as progress:
+        task = progress.add_task(f"simulating, ingesting, assessing {suite.model}",
+                                 total=suite.n_tests)
+        out = run_serial(suite, workers=jobs,
+                         on_test=lambda done, total: progress.update(task, completed=done))
+    out["seconds"] = time.perf_counter() - start
+    out["suite"] = {"spec": str(spec), "posture_deg": None if suite.posture_deg is None
+                    else list(suite.posture_deg), "n_robots": suite.n_robots,
+                    "n_baseline": suite.n_baseline, "n_holdout": suite.n_holdout,
+                    "tests": suite.n_tests, "excitations": list(suite.excitations),
+                    "severities": suite.severities, "seed": suite.seed, "jobs": jobs}
+    if output is not None:
+        output.write_text(json.dumps(out, indent=1))
+    if json_out:
+        render.print_json(out)
+    else:
+        for key, label in (("with_library", "with the model's library"),
+                           ("model_free", "model-free")):
+            m = out[key]
+            if m is None:
+                ui.out.print(f"{suite.model}: no signature library (build one with "
+                             "'jointscope signatures build'); model-free only")
+                continue
+            m = {**m, "seconds": out["seconds"],
+                 "suite": {"n_robots": suite.n_robots, "label": suite.model,
+                           "variant": f", {label}"}}
+            render.print_detection(m)
+    first = out["with_library"] or out["model_free"]
+    if not first["targets"]["all_met"]:
         raise typer.Exit(1)

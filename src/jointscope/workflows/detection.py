@@ -436,3 +436,47 @@ def _check_targets(m: Mapping[str, Any]) -> dict[str, Any]:
                 checks[f"{fault}:{sev}:{name}"] = ok(name, e[name])
         checks[f"{fault}:spearman"] = ok("spearman", entry["spearman"]["per_robot_mean"])
     return {"all_met": all(checks.values()), "checks": checks}
+
+
+# -- any serial robot model ------------------------------------------------------------------
+
+#: The test posture of each example model's benchmark and library [deg]: the arm upright,
+#: where the gears carry little gravity load, so that a backlash in any gear can show
+#: (docs/validation.md; at the stretched-out reference posture the UR5's shoulder lift and
+#: elbow gears stay on their loaded flank).
+BENCH_POSTURES = {"ur5": (0.0, -90.0, 0.0, -90.0, 0.0, 0.0),
+                  "panda": (0.0, -5.0, 0.0, -10.0, 0.0, 95.0, 0.0)}
+
+
+def model_library(suite) -> tuple[SignatureLibrary | None, str | None]:
+    """A serial suite's signature library and where it came from: the model's file beside
+    its spec (``jointscope signatures build``), else :func:`library_for`'s; (None, None)."""
+    from pathlib import Path
+
+    from jointscope.monitor.signatures import library_file_name, read_library
+
+    beside = Path(suite.spec).with_name(library_file_name(suite.model))
+    if beside.is_file():
+        return read_library(beside), str(beside)
+    lib = library_for(suite.robot_spec(0))
+    return lib, (None if lib is None else "library_for")
+
+
+def run_serial(suite, *, workers: int | None = None,
+               on_test: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """The detection benchmark of a serial robot model: its fleet simulated once, then
+    assessed with the model's library (if it has one) and model-free.
+
+    Returns
+    -------
+    dict
+        ``{"model", "library_file", "with_library": metrics or None, "model_free":
+        metrics}`` (each as :func:`metrics`).
+    """
+    library, source = model_library(suite)
+    tests = list(fleet_tests(suite, workers=workers, on_test=on_test))
+    out: dict[str, Any] = {"model": suite.model, "library_file": source}
+    out["with_library"] = None if library is None else metrics(
+        assess_fleet(suite, tests, library=library), suite=suite)
+    out["model_free"] = metrics(assess_fleet(suite, tests, model_free=True), suite=suite)
+    return out

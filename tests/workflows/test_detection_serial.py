@@ -1,0 +1,60 @@
+"""The detection benchmark of a serial robot model (workflows.detection.run_serial,
+`bench detection --model`): one simulated fleet, assessed with the model's library and
+model-free, with the thesis's method generalised beside it."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("pinocchio")
+
+from jointscope.monitor.signatures import train_library
+from jointscope.sim.serial_fleet import SerialSuite
+from jointscope.workflows import detection
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[2]
+UR5 = ROOT / "examples" / "robots" / "ur5.toml"
+UPRIGHT = detection.BENCH_POSTURES["ur5"]
+
+
+def tiny(**kw):
+    kw = {"n_holdout": 1, **kw}
+    return SerialSuite(str(UR5), posture_deg=UPRIGHT, n_robots=2, n_baseline=3,
+                       excitations=("shoulder_pan_joint", "wrist_1_joint"),
+                       fault_joints=("wrist_1_joint",),
+                       friction_shares={"moderate": 0.05, "high": 0.1},
+                       backlash_shares={"moderate": 0.5, "high": 1.0}, **kw)
+
+
+def test_a_tiny_fleet_with_its_library_and_model_free(monkeypatch, tmp_path):
+    lib = train_library(tiny(seed=777, n_holdout=0), workers=1)
+    monkeypatch.setattr(detection, "model_library", lambda suite: (lib, "test"))
+    out = detection.run_serial(tiny(), workers=1)
+    assert out["model"] == "ur5" and out["library_file"] == "test"
+    with_lib, free = out["with_library"], out["model_free"]
+    assert set(with_lib["faults"]) == {"wrist_1_joint_friction", "wrist_1_joint_backlash"}
+    assert with_lib["healthy"]["sessions"] == free["healthy"]["sessions"] == 2
+    for fault, entry in with_lib["faults"].items():
+        high = entry["high"]
+        assert high["detection"] == 1.0  # 10 % of the rated torque, a full catalogue gap
+        assert high["classification"] is not None
+        assert free["faults"][fault]["high"]["classification"] is None  # no kind model-free
+        assert high["thesis"] is not None
+    json.dumps(out)  # JSON-ready
+    # The thesis's method generalised: the first excited joint's test, every sensor.
+    t = detection.ThesisMethod.of(tiny())
+    assert t.excited == "shoulder_pan_joint" and t.sensors == tuple("ABCDEF")
+    assert t.joint({"A": 1.0, "D": 4.0}) == "wrist_1_joint"
+
+
+def test_bench_cli_rejects_an_unknown_model():
+    from typer.testing import CliRunner
+
+    from jointscope.cli import app
+
+    res = CliRunner().invoke(app, ["bench", "detection", "--model", "kuka"],
+                             env={"COLUMNS": "200"})
+    assert res.exit_code == 2 and "--spec" in res.output
