@@ -29,6 +29,7 @@ def shared_data() -> RealData:
 #: that ``pytest -m "not slow"`` is the quick run. CI runs everything.
 SLOW_MODULES = {
     "tests/server/test_celery.py", "tests/server/test_dashboard.py",
+    "tests/server/test_dashboard_flow.py", "tests/workflows/test_serve.py",
     "tests/server/test_alerts.py", "tests/server/test_client.py",
     "tests/monitor/test_kill.py", "tests/monitor/test_manage.py",
     "tests/badinput/test_corpus.py", "tests/badinput/test_ingest.py",
