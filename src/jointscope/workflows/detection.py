@@ -445,7 +445,7 @@ def _check_targets(m: Mapping[str, Any]) -> dict[str, Any]:
 #: (docs/validation.md; at the stretched-out reference posture the UR5's shoulder lift and
 #: elbow gears stay on their loaded flank).
 BENCH_POSTURES = {"ur5": (0.0, -90.0, 0.0, -90.0, 0.0, 0.0),
-                  "panda": (0.0, -5.0, 0.0, -10.0, 0.0, 95.0, 0.0)}
+                  "panda": (0.0, -5.0, 0.0, -10.0, 0.0, 131.0, 0.0)}
 
 
 def model_library(suite) -> tuple[SignatureLibrary | None, str | None]:
