@@ -145,10 +145,14 @@ def forced(tmp_path, monkeypatch, rec):
     io.write(rec, path)
 
     def run(mode, **kw):
+        # The fork server reads sitecustomize (and the mode) when it starts: a new one.
         monkeypatch.setenv("JOINTSCOPE_TEST_SANDBOX", mode)
+        _sandbox.restart()
         return io.read_untrusted(path, **kw)
 
-    return run
+    yield run
+    monkeypatch.undo()
+    _sandbox.restart()  # the next test's reads without the forced failures
 
 
 @pytest.mark.parametrize(("mode", "match"), [

@@ -101,11 +101,12 @@ def read_untrusted(path: str | Path, *, format: str | None = None,
                    memory_limit: int | None = DEFAULT_MEMORY_LIMIT, **options: Any) -> Any:
     """Read a file from an untrusted source: like :func:`read`, in a child process.
 
-    The child (``python -m jointscope.io._sandbox``) has a wall-time limit and an
-    address-space limit; a crash, a hang or memory exhaustion of the reader costs a
-    FormatError, never the calling process. The result comes back as plain data and
-    arrays (no pickle) and is validated again here. Costs 0.2-0.4 s per file (start-up
-    of the child) on top of the read itself.
+    The child (a fresh process per file, forked from a server that has the readers
+    imported: :mod:`jointscope.io._sandbox`) has a wall-time limit and an address-space
+    limit; a crash, a hang or memory exhaustion of the reader costs a FormatError, never the
+    calling process. The result comes back as plain data and arrays (no pickle) and is
+    validated again here. Costs about 10 ms per file on top of the read itself (the first
+    read of a process also starts the fork server: about 0.5 s).
 
     Parameters
     ----------

@@ -2,24 +2,37 @@
 
 A file crafted against a C library (libhdf5 under h5py, zstd/lz4 under mcap) can crash or
 hang the process that parses it, and a small compressed file can ask for gigabytes. So
-:func:`read_in_child` runs ``python -m jointscope.io._sandbox`` with
+:func:`read_in_child` reads each file in a child process of its own with
 
 * a wall-time limit: the parent kills the child when it is exceeded;
 * an address-space limit (``RLIMIT_AS``) and a CPU-time limit (``RLIMIT_CPU``, a backstop
-  should the parent die) set by the child on itself before it imports a reader, and no core
-  dumps (``RLIMIT_CORE = 0``);
+  should the parent die) set by the child on itself before it reads, and no core dumps
+  (``RLIMIT_CORE = 0``);
 
 and turns a crash (a signal), a timeout or memory exhaustion into a FormatError.
+
+Each child is forked from a *zygote*: a process of ours (:func:`zygote_main`, one per
+calling thread) that has imported the readers once and
+then only forks — it never opens a file it is asked to read. A fresh child per file, as
+isolated as a new interpreter, costs about 10 ms instead of the 0.2-0.5 s (0.17 s of CPU)
+of starting Python and importing numpy, h5py and the readers for every file, which was the
+largest cost of a fleet service's job. (multiprocessing's ``forkserver`` would run the
+parent's ``__main__`` again in every child; hence our own.) A zygote starts at its thread's
+first read with the environment of that moment; :func:`restart` stops them all (after
+changing the environment, e.g. in tests).
 
 The result does not come back as a pickle: a child compromised by its input could send one
 that runs code in the parent. It comes back as JSON (channel descriptions, metadata) plus
 raw little-endian float64 / complex128 arrays, and the parent rebuilds the Recording or FRF
 through their constructors, so it is validated again on this side.
 
-Protocol: the parent writes one JSON request to the child's stdin; the child writes one
-frame to the stdout it was given, ``len(header)`` (8 bytes, big-endian), the JSON header,
-then the arrays' bytes in the order the header lists them. Anything libraries print goes to
-stderr (the child points file descriptor 1 there), never into the frame.
+Protocol. Parent to zygote: one JSON request per line. Zygote to parent: messages of one
+type byte, an 8-byte big-endian length and the payload — ``P`` (the child's pid, JSON), ``D``
+(bytes the child wrote, relayed as they come), ``X`` (the child's exit status, JSON: the
+exit code, or minus the signal). The child writes one frame to its pipe: ``len(header)``
+(8 bytes, big-endian), the JSON header, then each array's bytes in the order the header
+lists them; raw bytes, never pickles. Anything libraries print goes to stderr (the child
+points file descriptor 1 there), never into the frame.
 """
 
 from __future__ import annotations
@@ -28,9 +41,11 @@ import json
 import logging
 import math
 import os
+import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Mapping
 from datetime import date, datetime
@@ -46,7 +61,7 @@ from jointscope.recording import Channel, Recording
 
 log = logging.getLogger("jointscope")
 
-#: Default wall-time limit of one read [s], child start-up (0.2-0.4 s) included.
+#: Default wall-time limit of one read [s], the child's start (about 10 ms) included.
 DEFAULT_TIMEOUT = 10.0
 #: Default address-space limit of the child [bytes]: 2 GiB (its libraries take ~0.2-0.4 GiB).
 DEFAULT_MEMORY_LIMIT = 2 * 1024**3
@@ -181,45 +196,41 @@ def read_in_child(path: Path, name: str, options: Mapping[str, Any], *, timeout:
                   memory_limit: int | None) -> Any:
     """Run reader ``name`` on ``path`` in a child; see :func:`jointscope.io.read_untrusted`."""
     label = LABELS.get(name, name)
-    request = json.dumps({"path": str(path), "format": name, "options": _json_options(options),
-                          "memory_limit": memory_limit, "cpu_seconds": math.ceil(timeout) + 1})
-    package_root = str(Path(__file__).resolve().parents[2])
-    env = dict(os.environ)
-    # The child runs this checkout's jointscope; BLAS with one thread keeps its address
-    # space (and the memory limit's meaning) small.
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH")) if p)
-    env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    # -P: not the working directory on sys.path; -B: write no .pyc files.
-    command = [sys.executable, "-P", "-B", "-m", "jointscope.io._sandbox"]
+    request = json.dumps({"path": str(Path(path).resolve()), "format": name,
+                          "options": _json_options(options), "memory_limit": memory_limit,
+                          "cpu_seconds": math.ceil(timeout) + 1})
     started = time.monotonic()
     try:
-        proc = subprocess.run(command, input=request.encode(), capture_output=True,
-                              timeout=timeout, env=env, cwd="/", check=False)
-    except subprocess.TimeoutExpired:  # run() has killed the child
+        chunks, exitcode = _run_child(request, timeout,
+                                      max_message=memory_limit or DEFAULT_MEMORY_LIMIT)
+    except TimeoutError:  # the child has been killed
         raise FormatError(f"{path}: reading took longer than {timeout:g} s; the {label} "
                           "reader was stopped (a file made to hang the reader?)") from None
+    except (EOFError, OSError, ValueError) as exc:  # the zygote failed twice: not the file
+        log.error("the reader's zygote process failed: %s", exc)
+        raise FormatError(f"{path}: the {label} reader's process could not be started "
+                          f"({exc}); see the log") from None
     elapsed = time.monotonic() - started
-    stderr = proc.stderr.decode("utf-8", "replace").strip()
-    if proc.returncode == -signal.SIGXCPU:  # the CPU-time backstop
+    if exitcode == -signal.SIGXCPU:  # the CPU-time backstop
         raise FormatError(f"{path}: reading took longer than {timeout:g} s of CPU time; the "
                           f"{label} reader was stopped (a file made to hang the reader?)")
-    if proc.returncode < 0:
+    if exitcode is not None and exitcode < 0:
         try:
-            sig = signal.Signals(-proc.returncode).name
+            sig = signal.Signals(-exitcode).name
         except ValueError:
-            sig = f"signal {-proc.returncode}"
-        log.warning("untrusted file %s crashed the %s reader (%s): %s", path, label, sig,
-                    stderr[-2000:])
+            sig = f"signal {-exitcode}"
+        log.warning("untrusted file %s crashed the %s reader (%s; its stack, if any, is on "
+                    "the service's stderr)", path, label, sig)
         hint = " (out of memory?)" if sig == "SIGKILL" else ""
         raise FormatError(f"{path}: the file crashed the {label} reader ({sig}{hint}); it is "
                           "damaged or made to attack the reader")
     try:
-        head, arrays = decode(proc.stdout)
+        head, arrays = decode(b"".join(chunks))
     except (ValueError, KeyError, TypeError) as exc:
-        log.warning("the %s reader's child for %s exited with %d and no result: %s", label,
-                    path, proc.returncode, stderr[-2000:])
+        log.warning("the %s reader's child for %s exited with %s and no result", label, path,
+                    exitcode)
         raise FormatError(f"{path}: the {label} reader stopped without a result (exit code "
-                          f"{proc.returncode}: {exc})") from None
+                          f"{exitcode}: {exc})") from None
     status = head.get("status")
     if status == "error":
         cls = _ERRORS.get(str(head.get("type")), FormatError)
@@ -251,17 +262,17 @@ def _limit(resource_id: int, value: int) -> None:
     resource.setrlimit(resource_id, (value, hard))
 
 
-def child_main() -> int:
-    """Entry point of ``python -m jointscope.io._sandbox``: one request, one frame."""
+def _child(request_text: str, fd: int) -> None:
+    """The child's work (forked from the zygote): one request, one frame written to ``fd``."""
     import faulthandler
     import resource
     import traceback
 
-    out = os.fdopen(os.dup(1), "wb")
+    os.chdir("/")
     os.dup2(2, 1)  # whatever a library prints lands on stderr, not in the frame
     faulthandler.enable()  # a crash leaves its Python stack on stderr, for the log
     try:
-        request = json.loads(sys.stdin.buffer.read(1 << 24))
+        request = json.loads(request_text)
         _limit(resource.RLIMIT_CORE, 0)
         _limit(resource.RLIMIT_CPU, int(request["cpu_seconds"]))
         if request.get("memory_limit"):
@@ -278,11 +289,164 @@ def child_main() -> int:
         frame = _error_frame("bug", type=type(exc).__name__, message=str(exc)[:2000],
                              traceback=traceback.format_exc()[-8000:])
     for chunk in frame:
-        out.write(chunk)
+        view = memoryview(chunk).cast("B")
+        while view:
+            view = view[os.write(fd, view):]
+
+
+def _send(out: Any, kind: bytes, payload: bytes) -> None:
+    out.write(kind + len(payload).to_bytes(8, "big") + payload)
     out.flush()
+
+
+def zygote_main() -> int:
+    """The zygote's main loop: import the readers, then fork a child per request line until
+    stdin closes (the parent has gone)."""
+    from jointscope import io  # noqa: F401  (imported once, here, for every child)
+
+    out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)  # stray prints of a library go to stderr, never into the protocol
+    for line in sys.stdin.buffer:
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: read the file, write its frame, and go
+            try:
+                os.close(r)
+                os.close(out.fileno())
+                _child(line.decode(), w)
+            finally:
+                os._exit(0)
+        os.close(w)
+        _send(out, b"P", json.dumps(pid).encode())
+        while data := os.read(r, 1 << 20):
+            _send(out, b"D", data)
+        os.close(r)
+        _, status = os.waitpid(pid, 0)
+        code = -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
+        _send(out, b"X", json.dumps(code).encode())
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(child_main())
+# -- the parent's zygotes ---------------------------------------------------------------------
 
+
+class _Zygote:
+    """One zygote process and the protocol with it (used by one thread at a time)."""
+
+    def __init__(self) -> None:
+        package_root = str(Path(__file__).resolve().parents[2])
+        env = dict(os.environ)
+        # The zygote runs this checkout's jointscope; BLAS with one thread keeps its
+        # address space (inherited by every child, and counted by its memory limit) small.
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH"))
+                                            if p)
+        env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+        # -P: not the working directory on sys.path; -B: write no .pyc files.
+        self.proc = subprocess.Popen(
+            [sys.executable, "-P", "-B", "-c",
+             "import sys; from jointscope.io._sandbox import zygote_main; "
+             "sys.exit(zygote_main())"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, cwd="/")
+        self._fd = self.proc.stdout.fileno()
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self) -> None:
+        if self.alive():
+            self.proc.kill()
+        self.proc.wait(10)
+        self.proc.stdin.close()
+        self.proc.stdout.close()
+
+    def _read(self, n: int, deadline: float) -> bytes:
+        buf = bytearray()
+        while len(buf) < n:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self._fd], [], [], left)[0]:
+                raise TimeoutError
+            data = os.read(self._fd, min(n - len(buf), 1 << 20))
+            if not data:
+                raise EOFError("the zygote has gone")
+            buf += data
+        return bytes(buf)
+
+    def _message(self, deadline: float, limit: int) -> tuple[bytes, bytes]:
+        head = self._read(9, deadline)
+        n = int.from_bytes(head[1:], "big")
+        if n > limit:
+            raise EOFError("a message longer than any honest frame")
+        return head[:1], self._read(n, deadline)
+
+    def run(self, request: str, timeout: float, limit: int) -> tuple[list[bytes], int]:
+        """The frame's pieces and the child's exit status; TimeoutError (the child killed)
+        after ``timeout``; EOFError if the zygote itself failed (it is then stopped)."""
+        deadline = time.monotonic() + timeout
+        self.proc.stdin.write(request.encode() + b"\n")
+        self.proc.stdin.flush()
+        kind, payload = self._message(deadline, limit)
+        pid = int(json.loads(payload)) if kind == b"P" else None
+        if pid is None:
+            raise EOFError("the zygote did not start a child")
+        chunks: list[bytes] = []
+        size = 0
+        try:
+            while True:
+                kind, payload = self._message(deadline, limit)
+                if kind == b"X":
+                    return chunks, int(json.loads(payload))
+                size += len(payload)
+                if size > limit:  # more than any honest frame: stop it
+                    raise TimeoutError
+                chunks.append(payload)
+        except TimeoutError:
+            os.kill(pid, signal.SIGKILL)
+            self._drain(time.monotonic() + 10, limit)
+            raise
+
+    def _drain(self, deadline: float, limit: int) -> None:
+        """After killing a child: read up to its exit status (else give up the zygote)."""
+        try:
+            while self._message(deadline, limit)[0] != b"X":
+                pass
+        except (TimeoutError, EOFError):
+            self.stop()
+
+
+_lock = threading.Lock()
+_local = threading.local()
+_zygotes: list[_Zygote] = []
+
+
+def _zygote() -> _Zygote:
+    """This thread's zygote (a new one if it has none or it has gone)."""
+    z = getattr(_local, "zygote", None)
+    if z is None or not z.alive():
+        z = _Zygote()
+        _local.zygote = z
+        with _lock:
+            _zygotes.append(z)
+    return z
+
+
+def restart() -> None:
+    """Stop every zygote; each thread's next read starts a new one (with the environment
+    then)."""
+    with _lock:
+        for z in _zygotes:
+            z.stop()
+        _zygotes.clear()
+
+
+def _run_child(request: str, timeout: float, max_message: int) -> tuple[list[bytes], int | None]:
+    """Run one read in a fresh child of this thread's zygote: the frame's pieces and the
+    child's exit status. TimeoutError (the child killed) after ``timeout``."""
+    for attempt in (1, 2):
+        z = _zygote()
+        try:
+            return z.run(request, timeout, max_message)
+        except (EOFError, BrokenPipeError, ValueError):  # the zygote went (not the child)
+            z.stop()
+            if attempt == 2:
+                raise
+    raise AssertionError("unreachable")
