@@ -12,6 +12,7 @@ condition, one per excited joint). Nothing is mocked: the twin simulates,
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -475,8 +476,61 @@ def run_serial(suite, *, workers: int | None = None,
     """
     library, source = model_library(suite)
     tests = list(fleet_tests(suite, workers=workers, on_test=on_test))
+    # A cache: a full or read-only temporary folder costs nothing else.
+    with contextlib.suppress(OSError):
+        keep_tests(tests, kept_path(suite))
     out: dict[str, Any] = {"model": suite.model, "library_file": source}
     out["with_library"] = None if library is None else metrics(
         assess_fleet(suite, tests, library=library), suite=suite)
     out["model_free"] = metrics(assess_fleet(suite, tests, model_free=True), suite=suite)
     return out
+
+
+def kept_path(suite):
+    """Where :func:`run_serial` keeps a fleet's analysed tests (FRFs and coherence per
+    test): ``<tmp>/jointscope-bench/<model>-<seed>-<robots>.npz``, for studies of the same
+    fleet without simulating it again (:func:`load_kept`)."""
+    import tempfile
+    from pathlib import Path
+
+    return (Path(tempfile.gettempdir()) / "jointscope-bench"
+            / f"{suite.model}-{suite.seed}-{suite.n_robots}.npz")
+
+
+def keep_tests(tests, path) -> None:
+    """Write (Case, TestResult) pairs' FRFs (complex64) and coherence (float32), by excited
+    joint (each joint's plan has its own lines)."""
+    import dataclasses as dc
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cases = [dc.asdict(c) for c, _ in tests]
+    names = list(tests[0][1].channels)
+    arrays = {}
+    joints = sorted({c.excited for c, _ in tests})
+    for k, joint in enumerate(joints):
+        mine = [r for c, r in tests if c.excited == joint]
+        arrays[f"f{k}"] = mine[0].f
+        arrays[f"frf{k}"] = np.array([[r.channels[n].frf.values for n in names]
+                                      for r in mine], dtype=np.complex64)
+        arrays[f"coh{k}"] = np.array([[r.channels[n].frf.coherence for n in names]
+                                      for r in mine], dtype=np.float32)
+    tmp = path.with_name(path.name + ".part")
+    with open(tmp, "wb") as fh:
+        np.savez_compressed(fh, meta=np.array(json.dumps(
+            {"cases": cases, "sensors": names, "joints": joints})), **arrays)
+    tmp.replace(path)
+
+
+def load_kept(path) -> tuple[list[Case], list[str], dict[str, tuple]]:
+    """:func:`keep_tests`' file: (cases, sensors, {excited joint: (f, frf, coherence)}),
+    each joint's arrays in the order of its cases."""
+    import json
+
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        by = {j: (z[f"f{k}"], z[f"frf{k}"], z[f"coh{k}"])
+              for k, j in enumerate(meta["joints"])}
+    return [Case(**c) for c in meta["cases"]], meta["sensors"], by
