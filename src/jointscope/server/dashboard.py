@@ -97,7 +97,7 @@ def _days(d: float | None) -> str:
     if d is None:
         return "—"
     if d <= 0:
-        return "now (beyond the alarm limit)"
+        return "now (past alarm)"
     return f"{d:.0f} days" if d >= 2 else f"{d:.1f} days"
 
 
@@ -361,7 +361,13 @@ def robot_view(store, robot_id: str) -> dict[str, Any]:
             "tests": [{"id": t.id, "recorded_at": t.recorded_at, "a": assessed.get(t.id),
                        "in_baseline": t.id in current.get(row.config, ()),
                        "warnings": len(t.warnings)} for t in reversed(tests)]})
-    return {"spec": spec, "verdict": v, "configs": configs, "events": log}
+    return {"spec": spec, "verdict": v, "configs": configs, "events": log,
+            "names": config_names(rows)}
+
+
+def config_names(rows) -> dict[tuple[str, str], str]:
+    """(robot, configuration key) → what a person calls it: "elbow excitation"."""
+    return {(r.robot, r.config): f"{r.excited_joint} excitation" for r in rows}
 
 
 def upload_file(store, upload_dir, sha256: str):

@@ -125,7 +125,8 @@ def dashboard_routes() -> APIRouter:
         except StoreError:
             return dash._refuse(request, 404, f"no robot {robot!r}", me)
         return dash._page(request, "audit.html.j2", me=me, title="Audit log", events=events,
-                          robot=robot, robots=service.robot_ids(store))
+                          robot=robot, robots=service.robot_ids(store),
+                          names=dash.config_names(service.status(store, robot or None)))
 
     return r
 
