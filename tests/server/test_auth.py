@@ -50,6 +50,20 @@ def endpoints(fleet, db):
         return auth.create_token(db, "viewer", name="to revoke").info.id
 
     t = fleet.tests[2]
+    key = service.test_summary(db, t).config_key
+
+    def open_alert():
+        # An alert to acknowledge: test t's assessment marked S (a run above O).
+        from sqlalchemy import select
+        from sqlalchemy.orm import Session
+
+        from jointscope.monitor.schema import AssessmentRow
+
+        with Session(db.engine) as s, s.begin():
+            row = s.scalar(select(AssessmentRow).where(AssessmentRow.test_id == t))
+            row.level, row.detail = "S", json.dumps({**json.loads(row.detail), "level": "S"})
+        return "/robots/twin-1/acknowledgements", {"json": {"test": t, "note": "seen"}}
+
     return [
         ("GET", "/me", EVERYONE, lambda: ("/me", {})),
         ("POST", "/robots", ADMIN, lambda: ("/robots", robot_spec())),
@@ -71,6 +85,11 @@ def endpoints(fleet, db):
         ("GET", "/tests/{test_id}/assessment", READ, lambda: (f"/tests/{t}/assessment", {})),
         ("GET", "/status", READ, lambda: ("/status", {})),
         ("GET", "/alerts", READ, lambda: ("/alerts", {})),
+        ("GET", "/condition-alerts", READ, lambda: ("/condition-alerts?closed=true", {})),
+        ("POST", "/robots/{robot_id}/acknowledgements", ENGINEER, open_alert),
+        ("POST", "/robots/{robot_id}/repairs", ENGINEER,
+         lambda: ("/robots/twin-1/repairs", {"json": {"config": key, "note": "fixed"}})),
+        ("GET", "/robots/{robot_id}/events", ENGINEER, lambda: ("/robots/twin-1/events", {})),
         ("POST", "/tokens", ADMIN, lambda: ("/tokens", {"json": {"role": "viewer"}})),
         ("GET", "/tokens", ADMIN, lambda: ("/tokens", {})),
         ("DELETE", "/tokens/{token_id}", ADMIN, lambda: (f"/tokens/{fresh_token()}", {})),
