@@ -400,7 +400,7 @@ class FakeService:
     def indicator_trend(self, store, robot, sensor, indicator):
         return None
 
-    def set_baseline(self, store, robot, ids, last=5):
+    def set_baseline(self, store, robot, ids, last=5, **audit):
         self.calls.append(("baseline", robot, ids, last))
         return 7
 

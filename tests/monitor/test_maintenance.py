@@ -134,3 +134,37 @@ def test_upgrading_a_0005_database_adds_the_event_log(db_url, robot_spec, record
         assert event.kind == "baseline" and event.tests == tuple(ids)
         service.remove_robot(s, "twin-1")  # the robot's log goes with it
         assert service.maintenance_events(s) == []
+
+
+def test_cli_alert_ack_repair_audit_and_baseline_note(worn, monkeypatch):
+    import json
+
+    from typer.testing import CliRunner
+
+    from jointscope.cli import app
+
+    store, healthy, faulty, _ = worn
+    if not store.url.startswith("sqlite"):
+        pytest.skip("the CLI is the same on PostgreSQL")
+    monkeypatch.setenv("JOINTSCOPE_DB", store.url)
+    run = CliRunner().invoke
+    r = run(app, ["alert", "list", "--json"])
+    assert r.exit_code == 0, r.output
+    [alert] = json.loads(r.output)["alerts"]
+    assert alert["status"] == "open" and alert["acknowledged"] is None
+    r = run(app, ["alert", "ack", str(faulty[-1].test), "--robot", "twin-1", "--note", "seen",
+                  "--by", "carol"])
+    assert r.exit_code == 0, r.output
+    assert run(app, ["alert", "ack", str(healthy[0]), "--robot", "twin-1"]).exit_code == 2
+    assert run(app, ["repair", "--robot", "twin-1"]).exit_code == 2  # no note
+    r = run(app, ["repair", "--robot", "twin-1", "--note", "bearing replaced", "--json"])
+    assert r.exit_code == 0 and json.loads(r.output)["kind"] == "repaired"
+    r = run(app, ["baseline", "set", "--robot", "twin-1", "--tests",
+                  ",".join(map(str, healthy)), "--note", "again"])
+    assert r.exit_code == 0, r.output
+    r = run(app, ["audit", "--robot", "twin-1", "--json"])
+    events = json.loads(r.output)["events"]
+    assert [e["kind"] for e in events] == ["baseline", "repaired", "acknowledged", "baseline"]
+    assert events[0]["note"] == "again" and events[0]["by"].endswith("(CLI)")
+    assert events[2]["by"] == "carol" and events[2]["note"] == "seen"
+    assert "retired" in run(app, ["audit"]).output  # the table (words wrap in it)

@@ -15,7 +15,16 @@ from typing import Annotated
 import typer
 
 from jointscope import __version__
-from jointscope.cli import analysis, design, fleet, render, server, users, workflows
+from jointscope.cli import (
+    analysis,
+    design,
+    fleet,
+    maintenance,
+    render,
+    server,
+    users,
+    workflows,
+)
 from jointscope.cli.common import (
     JsonOption,
     QuietOption,
@@ -89,6 +98,7 @@ fleet.register(app)
 design.register(app)
 server.register(app)
 users.register(app)
+maintenance.register(app)
 
 
 def main() -> None:

@@ -266,6 +266,8 @@ def baseline_set(
     tests: Annotated[
         str | None, typer.Option("--tests", help="Comma-separated test ids instead.")
     ] = None,
+    note: Annotated[str, typer.Option("--note", help="Why these tests (the audit "
+                                      "log).")] = "",
     db: DbOption = None,
     json_out: JsonOption = False,
     robot_arg: Annotated[str | None, _robot_arg()] = None,
@@ -274,15 +276,17 @@ def baseline_set(
 
       jointscope baseline set --robot twin-1 --last 5
 
-      jointscope baseline set --robot twin-1 --tests 3,4,5,6,7
+      jointscope baseline set --robot twin-1 --tests 3,4,5,6,7 --note "after the repair"
     """
+    from jointscope.cli.maintenance import who
+
     robot = pick_robot(robot, robot_arg, required=True)
     try:
         ids = [int(t) for t in tests.split(",")] if tests else None
     except ValueError:
         raise ConfigError(f"--tests expects comma-separated test ids, got {tests!r}") from None
     store = _store(db)
-    bid = _service().set_baseline(store, robot, ids, last=last)
+    bid = _service().set_baseline(store, robot, ids, last=last, by=who(None), note=note)
     if json_out:
         render.print_json({"robot": robot, "baseline": bid})
     else:

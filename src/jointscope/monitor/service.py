@@ -710,6 +710,16 @@ def spectra(store: Store, test_id: int, sensor: str) -> SensorSpectra:
         return repo.spectra(test_id, sensor)
 
 
+def test_arrays(store: Store, test_id: int) -> TestArrays:
+    """A test's spectra and indicators stacked over its sensors, in chain order."""
+    with store.read() as repo:
+        t = repo.test(test_id)
+        present = repo.sensors_of(test_id)
+        order = [x.name for x in repo.robot(t.robot).sensors_in_chain_order()
+                 if x.name in present]
+        return repo.test_arrays(test_id, order)
+
+
 def recording_bytes(store: Store, test_id: int) -> bytes:
     """The recording of a test as received; StoreError if the fleet service keeps it in its
     upload store instead (:func:`ingest_result` with ``recording_in_database=False``)."""
@@ -938,4 +948,5 @@ __all__ = ["BaselineDeletion", "IngestOutcome", "TestDeletion", "TestIdentity",
            "indicator_trend", "indicators", "ingest_file", "ingest_result", "list_baselines",
            "maintenance_events", "open_store", "record_repair", "recording_bytes", "remove_robot",
            "resolve_identity", "robot", "robot_contents", "robot_ids", "robot_limits",
-           "set_baseline", "spectra", "status", "test_of_recording", "test_summary", "tests"]
+           "set_baseline", "spectra", "status", "test_arrays", "test_of_recording",
+           "test_summary", "tests"]

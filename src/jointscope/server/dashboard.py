@@ -86,7 +86,7 @@ def _templates():
         _env = Environment(loader=FileSystemLoader(TEMPLATES), autoescape=True,
                            undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True)
         _env.globals.update(level_text=LEVEL_TEXT, levels=LEVELS)
-        _env.filters.update(days=_days, when=_when, num=_num, age=_age)
+        _env.filters.update(days=_days, when=_when, num=_num, age=_age, span=_span)
     return _env
 
 
@@ -112,6 +112,15 @@ def _when(t: Any) -> str:
     if t.tzinfo is not None:
         t = t.astimezone(UTC)
     return t.strftime("%Y-%m-%d %H:%M")  # the pages say: times in UTC
+
+
+def _span(r: tuple[float, float] | None) -> str:
+    """The range of a projection (its trend's 25th–75th percentile slopes), e.g. "8–20 d"."""
+    if r is None or not math.isfinite(r[0]) or r[0] <= 0:
+        return ""
+    if not math.isfinite(r[1]):
+        return f"{r[0]:.0f} d or later"
+    return f"{r[0]:.0f}–{r[1]:.0f} d"
 
 
 def _age(d: float) -> str:
@@ -258,8 +267,14 @@ def fleet_rows(store, now: datetime | None = None) -> list[dict[str, Any]]:
         history = service.assessments(store, rid, key)[-SPARK_TESTS:] if key else []
         limits = history[-1].limits if history else None
         since = None if last is None else (now - last).total_seconds() / 86400
+        rising = [r.assessment for r in rows if r.assessment is not None
+                  and r.assessment.to_alarm_days is not None]
+        soonest = min(rising, key=lambda a: a.to_alarm_days, default=None)
+        span = None if soonest is None or soonest.trend is None \
+            else soonest.trend.to_alarm_range
         out.append({"id": rid, "model": spec.model, "cell": spec.cell, "level": v.level,
                     "joint": v.joint, "kind": v.kind, "to_alarm_days": v.to_alarm_days,
+                    "to_alarm_range": span,
                     "action": v.action, "tests": len(tests), "configs": len(rows),
                     "last_test": last, "days_since": since, "schedule": spec.schedule,
                     "overdue": since is None or since > spec.schedule,
@@ -387,24 +402,17 @@ def upload_file(store, upload_dir, sha256: str):
 def frf_uff(store, test_id: int) -> bytes:
     """A test's FRFs (and HTFs and coherences), a dataset-58 record each per sensor, as
     jointscope.io's UFF writer writes them (pyuff)."""
-    import numpy as np
-
     from jointscope.io import uff
     from jointscope.signal.frf import FRF
 
-    info = service.test_summary(store, test_id)
-    spec = service.robot(store, info.robot)
-    names = [x.name for x in spec.sensors_in_chain_order()
-             if x.name in service.indicators(store, test_id)]
-    spectra = [service.spectra(store, test_id, n) for n in names]
-    if not spectra:
+    arrays = service.test_arrays(store, test_id)
+    if not arrays.sensors:
         raise StoreError(f"test {test_id} has no stored spectra")
-    frf = FRF(spectra[0].f, np.stack([x.frf for x in spectra]),
-              np.stack([x.coherence for x in spectra]), form=spectra[0].form,
-              estimator="H1")
+    form = service.spectra(store, test_id, arrays.sensors[0]).form
+    frf = FRF(arrays.f, arrays.frf, arrays.coherence, form=form, estimator="H1")
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "frf.uff"
-        uff.write(frf, path, htf=np.stack([x.htf for x in spectra]), names=names)
+        uff.write(frf, path, htf=arrays.htf, names=list(arrays.sensors))
         return path.read_bytes()
 
 
