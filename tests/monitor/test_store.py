@@ -178,6 +178,33 @@ def test_two_processes_ingest_at_once(store):
     assert count_tests(store)[0] == 6
 
 
+def test_the_same_file_stored_by_another_robot_at_that_moment(store, robot_spec, recordings):
+    """Two robots' tests of one file at once (the recording's row is the file's): the one
+    that comes second refers to the first one's row instead of failing."""
+    import dataclasses
+    import hashlib
+    import threading
+
+    from sqlalchemy import text
+
+    service.add_robot(store, dataclasses.replace(robot_spec, id="twin-2"))
+    data = recordings[0].read_bytes()
+    result = analyze(io.read(recordings[0]))
+    outcome = {}
+    with store.engine.connect() as other:  # the first robot's transaction, still open
+        other.execute(text("INSERT INTO recordings (sha256, size, data) VALUES (:s, :n, :d)"),
+                      {"s": hashlib.sha256(data).hexdigest(), "n": len(data), "d": b""})
+        worker = threading.Thread(target=lambda: outcome.update(out=service.ingest_result(
+            store, result, data, robot_id="twin-2")))
+        worker.start()
+        worker.join(1.0)  # blocked on the row the other transaction is writing
+        other.commit()
+    worker.join(60)
+    assert outcome["out"].robot == "twin-2"
+    assert service.test_of_recording(store, "twin-2", hashlib.sha256(data).hexdigest()) \
+        == outcome["out"].test
+
+
 def test_configuration_without_baseline_is_refused_once_a_baseline_exists(store, recordings,
                                                                           tmp_path):
     ids = [service.ingest_file(store, p, robot_id="twin-1").test for p in recordings[:2]]

@@ -210,3 +210,26 @@ def test_token_commands(db, client):
         assert r.err.startswith("error: ") and message in r.err and len(r.err.splitlines()) == 1
     r = run("token", "revoke", "999", "--db", db.url)
     assert r.code == 2 and "no token 999" in r.err
+
+
+def test_a_verified_token_is_not_hashed_again_and_revocation_still_holds(db, monkeypatch):
+    """The process remembers tokens it verified (argon2 once per token, not per request);
+    a wrong secret under the same prefix and a revoked token are refused all the same."""
+    from jointscope.server import auth
+    from jointscope.server.errors import Unauthenticated
+
+    calls = []
+    real = auth._check
+    monkeypatch.setattr(auth, "_check", lambda h, t: calls.append(t) or real(h, t))
+    new = auth.create_token(db, "viewer", name="cached")
+    for _ in range(3):
+        assert auth.verify(db, new.token).token_id == new.info.id
+    assert len(calls) == 1
+    prefix = new.token.split("_")[1]
+    wrong = f"jst_{prefix}_{'A' * 43}"
+    with pytest.raises(Unauthenticated, match="invalid API token"):
+        auth.verify(db, wrong)
+    assert len(calls) == 2  # the wrong one is argon2-checked, as any unknown token
+    auth.revoke_token(db, new.info.id)
+    with pytest.raises(Unauthenticated, match="was revoked"):
+        auth.verify(db, new.token)

@@ -20,6 +20,7 @@ writes commit together at the end of the block, or not at all.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import io as _io
 import json
@@ -539,7 +540,7 @@ class Repository:
             known = ", ".join(self.robot_ids()) or "none yet"
             raise StoreError(f"unknown robot {robot_id!r} (registered: {known}); add it "
                              "with 'jointscope robot add SPEC.toml'")
-        return RobotSpec.from_dict(json.loads(row.spec))
+        return _spec_from_json(row.spec)
 
     def robot_ids(self) -> list[str]:
         return list(self.s.scalars(select(RobotRow.id).order_by(RobotRow.id)))
@@ -558,9 +559,16 @@ class Repository:
             select(SensorRow).where(SensorRow.robot_id == test.robot))}
         kept = self.s.get(RecordingRow, sha)
         if kept is None:
-            self.s.add(RecordingRow(sha256=sha, size=len(test.recording),
-                                    data=test.recording if test.recording_in_database else b""))
-        elif test.recording_in_database and not kept.data:
+            try:
+                # In a savepoint: another robot's test of the same file may be storing it
+                # at this moment; then theirs is the row, and this test refers to it.
+                with self.s.begin_nested():
+                    self.s.add(RecordingRow(
+                        sha256=sha, size=len(test.recording),
+                        data=test.recording if test.recording_in_database else b""))
+            except IntegrityError:
+                kept = self.s.get(RecordingRow, sha)
+        if kept is not None and test.recording_in_database and not kept.data:
             kept.data = test.recording  # first stored by the service, now wanted here too
         row = TestRow(robot_id=test.robot, recorded_at=aware(test.recorded_at).astimezone(UTC),
                       ingested_at=datetime.now(UTC), excited_joint=test.excited_joint,
@@ -968,11 +976,27 @@ def _baseline_bytes(b: Baseline) -> bytes:
     return buf.getvalue()
 
 
+@functools.lru_cache(maxsize=256)
 def _baseline_from(data: bytes) -> Baseline:
+    """A stored baseline's arrays (read-only: one decoded baseline serves every test a
+    process assesses against it; decoding is a tenth of a service job's time otherwise)."""
     z = np.load(_io.BytesIO(data), allow_pickle=False)
+
+    def frozen(name: str) -> np.ndarray:
+        a = z[name]
+        a.flags.writeable = False
+        return a
+
     return Baseline(sensors=tuple(str(x) for x in z["sensors"]),
                     indicator_names=tuple(str(x) for x in z["names"]),
-                    centre=z["centre"], spread=z["spread"], log_mag_mean=z["log_mag_mean"],
-                    log_mag_std=z["log_mag_std"], log_ratio_mean=z["log_ratio_mean"],
-                    log_ratio_std=z["log_ratio_std"], weight=z["weight"],
+                    centre=frozen("centre"), spread=frozen("spread"),
+                    log_mag_mean=frozen("log_mag_mean"), log_mag_std=frozen("log_mag_std"),
+                    log_ratio_mean=frozen("log_ratio_mean"),
+                    log_ratio_std=frozen("log_ratio_std"), weight=frozen("weight"),
                     n_tests=int(z["n_tests"]))
+
+
+@functools.lru_cache(maxsize=4096)
+def _spec_from_json(text: str) -> RobotSpec:
+    """A stored robot spec, parsed and checked once per process (it is frozen)."""
+    return RobotSpec.from_dict(json.loads(text))

@@ -15,8 +15,12 @@ Roles:
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import re
 import secrets
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
@@ -48,6 +52,32 @@ _TOKEN = re.compile(r"jst_([0-9a-f]{16})_([A-Za-z0-9_-]{43})")
 # Checked when no row has the prefix, so that an unknown prefix costs the same time as a
 # wrong secret.
 _DUMMY_HASH = _HASHER.hash("jst_0000000000000000_" + "0" * 43)
+
+# Tokens this process has verified, as (row id, the row's argon2 hash) -> SHA-256 of the
+# token: a robot cell or a dashboard presents the same token on every request, and argon2
+# (about 20 ms of CPU) would otherwise be a fifth of a fleet service's work per upload. The
+# row is still read on every request, so revocation takes effect at once; a wrong token
+# never matches (it is argon2-checked as before); a re-hashed row is a new key.
+_VERIFIED: OrderedDict[tuple[int, str], bytes] = OrderedDict()
+_VERIFIED_MAX = 10_000
+_verified_lock = threading.Lock()
+
+
+def _known(row: TokenRow, token: str) -> bool:
+    digest = hashlib.sha256(token.encode()).digest()
+    with _verified_lock:
+        seen = _VERIFIED.get((row.id, row.hash))
+        if seen is not None:
+            _VERIFIED.move_to_end((row.id, row.hash))
+    if seen is not None and hmac.compare_digest(seen, digest):
+        return True
+    if not _check(row.hash, token):
+        return False
+    with _verified_lock:
+        _VERIFIED[(row.id, row.hash)] = digest
+        while len(_VERIFIED) > _VERIFIED_MAX:
+            _VERIFIED.popitem(last=False)
+    return True
 
 
 @dataclass(frozen=True)
@@ -180,7 +210,7 @@ def verify(store: Store, token: str) -> Principal:
         if row is None:
             _check(_DUMMY_HASH, token)
             raise Unauthenticated("invalid API token")
-        if not _check(row.hash, token):
+        if not _known(row, token):
             raise Unauthenticated("invalid API token")
         if row.revoked_at is not None:
             raise Unauthenticated(f"API token {row.id} was revoked; ask an admin for a new one")
