@@ -238,3 +238,30 @@ def test_maintenance_posts_without_csrf_are_refused(fleet, browser):
     page.goto(f"{url}/fleet")
     assert page.url == f"{url}/fleet"  # still signed in
     context.close()
+
+
+def test_keyboard_only_acknowledgement_on_the_alerts_page(fleet, browser):
+    url, store = fleet["url"], fleet["store"]
+    page = browser.new_page()
+    browser_sign_in(page, url, "eng", ENGINEER_PW)
+    page.goto(f"{url}/alerts")
+    page.keyboard.press("Tab")
+    assert page.evaluate("document.activeElement.textContent") == "Skip to content"
+    unacknowledged = [a for a in service.alerts(store, include_closed=False)
+                      if a.acknowledged is None]
+    if not unacknowledged:
+        pytest.skip("every alert of the demo fleet is acknowledged already")
+    a = unacknowledged[0]
+    field = page.get_by_label(f"Note for {a.robot}, {a.excited_joint} excitation")
+    for _ in range(60):  # Tab through the page to the alert's note field
+        page.keyboard.press("Tab")
+        if field.evaluate("el => el === document.activeElement"):
+            break
+    else:
+        pytest.fail("the note field cannot be reached with Tab")
+    page.keyboard.type("seen on the night shift")
+    page.keyboard.press("Enter")
+    page.wait_for_url("**/alerts?done=*")
+    assert "acknowledged by eng" in page.locator(".notice.ok").inner_text()
+    assert "seen on the night shift" in page.locator("table.open-alerts").inner_text()
+    page.close()

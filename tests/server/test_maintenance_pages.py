@@ -194,3 +194,34 @@ def test_test_page_downloads_the_upload_and_the_frfs(site, recordings, tmp_path)
     assert abs(frf.values[0] - expected).max() < 1e-6 * abs(expected).max()
     assert c.get("/tests/99999").status_code == 404
     assert c.get("/robots/twin-1/report").status_code == 200
+
+
+def test_every_form_control_has_a_label(site):
+    """Accessible basics: each visible input, select and textarea of every page is named by
+    a <label for> or an aria-label; every image has an alt text."""
+    from html.parser import HTMLParser
+
+    class Controls(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.fors, self.controls, self.images = set(), [], []
+
+        def handle_starttag(self, tag, attrs):
+            a = dict(attrs)
+            if tag == "label" and a.get("for"):
+                self.fors.add(a["for"])
+            elif tag in ("input", "select", "textarea") and a.get("type") != "hidden":
+                self.controls.append(a)
+            elif tag == "img":
+                self.images.append(a)
+
+    c, ids = site
+    sign_in(c, "eng", ENGINEER_PW)
+    for path in ("/fleet", "/robots/twin-1", "/alerts", "/audit", f"/tests/{ids[3]}",
+                 "/fleet?level=HE&sort=alarm"):
+        page = Controls()
+        page.feed(c.get(path).text)
+        unnamed = [x for x in page.controls
+                   if not x.get("aria-label") and x.get("id") not in page.fors]
+        assert not unnamed, (path, unnamed)
+        assert all(img.get("alt") for img in page.images), path
