@@ -72,16 +72,16 @@ def plan_design(
     joint: Annotated[str, typer.Option("--joint", help="The joint to excite.",
                                        metavar="NAME")],
     posture: Annotated[str | None, typer.Option(
-        "--posture", help="Joint angles [deg], comma-separated, base to tip (default: the "
+        "--posture", help="Joint angles in degrees, comma-separated, base to tip (default: the "
         "drive file's reference posture; the two-link twin: the elbow angle).",
         metavar="DEGS")] = None,
     output: Annotated[Path | None, typer.Option(
         "--output", "-o", help="Plan to write (default: SPEC's folder, "
         "<spec>.<joint>.plan.toml).", metavar="PLAN.toml")] = None,
-    samples: Annotated[int, typer.Option("--samples", min=256, help="Record length "
-                                         "[samples].")] = 4250,
+    samples: Annotated[int, typer.Option("--samples", min=256, help="Record length in "
+                                         "samples.")] = 4250,
     sample_rate: Annotated[float, typer.Option("--sample-rate", help="Control and sampling "
-                                               "rate [Hz].")] = 125.0,
+                                               "rate in Hz.")] = 125.0,
     force: Annotated[bool, _flag("--force", help="Overwrite an existing plan.")] = False,
     json_out: JsonOption = False,
 ) -> None:
@@ -98,8 +98,7 @@ def plan_design(
 
       jointscope plan design examples/robots/ur5.toml --joint elbow_joint
 
-      jointscope plan design examples/robots/panda.toml --joint panda_joint4 \
-        --posture 0,0,0,-90,0,90,45 -o p4.toml
+      jointscope plan design panda.toml --joint panda_joint4 --posture 0,0,0,-90,0,90,45
 
       jointscope plan design examples/robot_twin.toml --joint elbow --json
     """
@@ -127,7 +126,7 @@ def signatures_build(
                                         "training fleet.")] = 4,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Worker processes.")] = 1,
     posture: Annotated[str | None, typer.Option(
-        "--posture", help="Joint angles [deg] of every test, comma-separated (default: the "
+        "--posture", help="Joint angles in degrees of every test, comma-separated (default: the "
         "drive file's reference posture). Test the real robots at the same posture.",
         metavar="DEGS")] = None,
     output: Annotated[Path | None, typer.Option(

@@ -194,9 +194,9 @@ def bench_detection(
     robots: Annotated[int | None, typer.Option("--robots", min=2, help="Robots in the fleet "
                                                "(default 12).")] = None,
     posture: Annotated[str | None, typer.Option(
-        "--posture", help="The twin: elbow angle [deg] of every test (the signatures are made "
-        "at 0). A serial model: joint angles [deg], comma-separated (default: the arm "
-        "upright, as its library).", metavar="DEG[S]")] = None,
+        "--posture", help="The twin: elbow angle in degrees of every test (the signatures are "
+        "made at 0). A serial model: joint angles in degrees, comma-separated (default: the "
+        "arm upright, as its library).", metavar="DEGS")] = None,
     model: Annotated[str, typer.Option(
         "--model", help="twin-2link (the two-link twin), ur5 or panda (examples/robots), or "
         "the model of --spec.", metavar="NAME")] = "twin-2link",
