@@ -205,6 +205,9 @@ def bench_detection(
         "library, if built, beside it too).", metavar="SPEC")] = None,
     jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes "
                                              "(default: up to 2).")] = None,
+    holdout: Annotated[int | None, typer.Option(
+        "--holdout", min=1, help="A serial model: held-out healthy visits per robot (default "
+        "15; keep robots × holdout ≥ 150 for the false-alarm target).")] = None,
     excited: Annotated[str, typer.Option("--excited", help="Excited joints of a visit, "
                                          "comma-separated.")] = "shoulder,elbow",
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Write the metrics as "
@@ -243,7 +246,7 @@ def bench_detection(
 
     if spec is not None or model not in ("twin-2link", "twin"):
         _bench_serial(model, spec, reduced=reduced, robots=robots, posture=posture,
-                      jobs=jobs, output=output, json_out=json_out)
+                      jobs=jobs, output=output, json_out=json_out, holdout=holdout)
         return
     suite = Suite.reduced() if reduced else Suite()
     if robots is not None:
@@ -284,7 +287,7 @@ EXAMPLE_MODELS = ("ur5", "panda")
 
 def _bench_serial(model: str, spec: Path | None, *, reduced: bool, robots: int | None,
                   posture: str | None, jobs: int | None, output: Path | None,
-                  json_out: bool) -> None:
+                  json_out: bool, holdout: int | None = None) -> None:
     """``bench detection`` of a serial robot model: with its library and model-free."""
     import dataclasses
     import json
@@ -314,6 +317,8 @@ def _bench_serial(model: str, spec: Path | None, *, reduced: bool, robots: int |
         suite = dataclasses.replace(suite, n_robots=2, n_holdout=2)
     if robots is not None:
         suite = dataclasses.replace(suite, n_robots=robots)
+    if holdout is not None:
+        suite = dataclasses.replace(suite, n_holdout=holdout)
     for joint in suite.excitations:
         suite.plan(joint)  # a posture the design refuses fails here
     start = time.perf_counter()
