@@ -15,8 +15,20 @@
     if (!main) { return false; }
     var el = document.activeElement;
     if (el && main.contains(el) && /^(INPUT|TEXTAREA|SELECT)$/.test(el.tagName)) { return true; }
-    var typed = main.querySelectorAll("textarea, input[type=text]");
-    for (var i = 0; i < typed.length; i++) { if (typed[i].value) { return true; } }
+    // A field changed from what the page was sent with: typed text, a ticked box, a choice.
+    var fields = main.querySelectorAll("input, textarea, select");
+    for (var i = 0; i < fields.length; i++) {
+      var f = fields[i];
+      if (f.type === "checkbox" || f.type === "radio") {
+        if (f.checked !== f.defaultChecked) { return true; }
+      } else if (f.tagName === "SELECT") {
+        for (var k = 0; k < f.options.length; k++) {
+          if (f.options[k].selected !== f.options[k].defaultSelected) { return true; }
+        }
+      } else if (f.type !== "hidden" && f.value !== f.defaultValue) {
+        return true;
+      }
+    }
     return false;
   }
 
