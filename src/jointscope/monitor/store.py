@@ -41,7 +41,7 @@ from alembic.config import Config
 from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
 from alembic.util import CommandError
-from sqlalchemy import create_engine, delete, event, func, select
+from sqlalchemy import create_engine, delete, event, func, insert, select
 from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.exc import ArgumentError, IntegrityError, SQLAlchemyError
 from sqlalchemy.orm import Session
@@ -192,11 +192,11 @@ class NewTest:
     recording: bytes
     recording_in_database: bool = True
 
-    @property
+    @functools.cached_property
     def config_key(self) -> str:
         return config_key(self.excited_joint, self.posture, self.plan)
 
-    @property
+    @functools.cached_property
     def sha256(self) -> str:
         return hashlib.sha256(self.recording).hexdigest()
 
@@ -583,17 +583,20 @@ class Repository:
             raise StoreError(f"this recording is already stored for robot "
                              f"{test.robot!r}") from None
         a = test.arrays
-        for i, name in enumerate(a.sensors):
-            sid = sensors[name]
-            self.s.add(SpectrumRow(test_id=row.id, sensor_id=sid, form=test.form, f=_npy(a.f),
-                                   frf=_spectrum_npy(a.frf[i], "frf"),
-                                   htf=_spectrum_npy(a.htf[i], "htf"),
-                                   coherence=_spectrum_npy(a.coherence[i], "coherence")))
-            for k, key in enumerate(a.indicator_names):
-                value = a.indicators[i, k]
-                self.s.add(IndicatorRow(test_id=row.id, sensor_id=sid, name=key,
-                                        value=float(value) if np.isfinite(value) else None))
-        self.s.flush()
+        axis = _npy(a.f)
+        # Bulk inserts (one statement per table): a hundred ORM objects per test were a
+        # sixth of a fleet service job's CPU.
+        self.s.execute(insert(SpectrumRow), [
+            {"test_id": row.id, "sensor_id": sensors[name], "form": test.form, "f": axis,
+             "frf": _spectrum_npy(a.frf[i], "frf"), "htf": _spectrum_npy(a.htf[i], "htf"),
+             "coherence": _spectrum_npy(a.coherence[i], "coherence")}
+            for i, name in enumerate(a.sensors)])
+        values = [{"test_id": row.id, "sensor_id": sensors[name], "name": key,
+                   "value": float(v) if np.isfinite(v := a.indicators[i, k]) else None}
+                  for i, name in enumerate(a.sensors)
+                  for k, key in enumerate(a.indicator_names)]
+        if values:
+            self.s.execute(insert(IndicatorRow), values)
         return row.id
 
     def test_with_recording(self, robot_id: str, sha256: str) -> int | None:
