@@ -100,7 +100,8 @@ def upload_fleet(api, token: str, folder: Path, *, weeks: int = 4,
     API (with a note for the audit log).
     """
     headers = {"Authorization": f"Bearer {token}"}
-    end = end or datetime.now(UTC).replace(microsecond=0)
+    # The last visit's elbow test (an hour after its shoulder test) is now, not later.
+    end = end or datetime.now(UTC).replace(microsecond=0) - timedelta(hours=1)
     start = end - timedelta(days=7 * (BASELINE_VISITS - 1 + weeks))
     folder.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda text: None)
