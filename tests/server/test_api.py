@@ -285,3 +285,51 @@ def test_reprocess_runs_a_robots_uploads_again(config, db, tokens, recordings, t
     assert len(service.tests(db, "twin-1")) == 2
     res = CliRunner().invoke(cli, ["reprocess", "--robot", "nope", "--db", db.url])
     assert res.exit_code == 2 and "unknown robot 'nope'" in res.stderr
+
+
+def test_reprocess_replace_analyses_stored_tests_again_under_a_new_plan(
+        config, db, tokens, recordings, tmp_path):
+    """After a change of plan, --replace deletes the tests analysed under the old one (and
+    the baselines made from them) and ingests their uploads again under the new plan."""
+    import json
+
+    from fastapi.testclient import TestClient
+    from typer.testing import CliRunner
+
+    from jointscope.cli import app as cli
+    from jointscope.plan import TestPlan
+    from jointscope.server.app import create_app
+
+    with TestClient(create_app(config, store=db)) as c:
+        done = [wait_job(job_of(c, tokens["viewer"]), upload(
+            c, tokens["robot"], p, new_config=True).json()["job"]) for p in recordings[:3]]
+    assert [j["status"] for j in done] == ["done"] * 3
+    before = service.tests(db, "twin-1")
+    service.set_baseline(db, "twin-1", [t.id for t in before[:2]])
+    plan = tmp_path / "plan.toml"
+    plan.write_text("[frf]\nn_blocks = 8\n")
+
+    def run(*args, input=None):
+        res = CliRunner().invoke(cli, ["reprocess", "--robot", "twin-1", "--db", db.url,
+                                       "--upload-dir", str(config.upload_dir), *args],
+                                 input=input, catch_exceptions=False)
+        return res.exit_code, res.stdout, res.stderr
+
+    code, _, err = run("--plan", str(plan), "--replace", input="n\n")
+    assert code == 1 and "Delete 3 test(s) of twin-1" in err
+    assert [t.id for t in service.tests(db, "twin-1")] == [t.id for t in before]  # kept
+    code, out, err = run("--plan", str(plan), "--replace", "--yes", "--json")
+    assert code == 0, err
+    assert "3 test(s) of twin-1 replaced; baselines 1 deleted" in err
+    lines = [json.loads(x) for x in out.splitlines()]
+    assert [x["status"] for x in lines] == ["done"] * 3
+    after = service.tests(db, "twin-1")
+    assert sorted(t.recording_sha256 for t in after) == sorted(
+        t.recording_sha256 for t in before)
+    assert all(t.plan == TestPlan.from_toml(plan).to_dict() for t in after)
+    assert {t.config_key for t in after}.isdisjoint({t.config_key for t in before})
+    assert service.list_baselines(db, "twin-1") == []
+    # Under the plan they were analysed with, nothing is stale: a plain reprocess again.
+    code, out, err = run("--plan", str(plan), "--replace", "--yes", "--json")
+    assert code == 0 and "replaced" not in err
+    assert all(json.loads(x)["outcome"]["duplicate"] for x in out.splitlines())

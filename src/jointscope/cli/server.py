@@ -211,18 +211,29 @@ def reprocess(
     upload_dir: UploadDirOption = None,
     plan: PlanOption = None,
     queue: QueueOption = None,
+    replace: Annotated[bool, _flag("--replace", help="Analyse stored tests again under "
+                                   "--plan: those analysed under another plan are deleted "
+                                   "(with their baselines) and ingested anew.")] = False,
+    yes: Annotated[bool, _flag("--yes", "-y", help="Do not ask before --replace deletes.")
+                   ] = False,
     json_out: JsonOption = False,
 ) -> None:
     """Queue a robot's stored uploads again, each with the fields it was uploaded with.
 
     For uploads whose jobs failed (robot not yet registered, a baseline missing, a broker
-    that was down) once the cause is fixed. An upload whose test is stored completes with
-    that test (a stored test is not re-analysed under a new plan). With --broker the jobs
-    go to the workers; without, they run here and each outcome prints. Examples:
+    that was down) once the cause is fixed; an upload whose test is stored completes with
+    that test. After a change of plan, --replace analyses the stored tests again under the
+    plan the workers now use (--plan): each test analysed under another plan is deleted —
+    with the baselines made from it, since they no longer compare like with like — and its
+    upload is ingested anew as a new configuration; then set the baselines again from the
+    re-analysed healthy tests. With --broker the jobs go to the workers; without, they run
+    here and each outcome prints. Examples:
 
       jointscope reprocess --robot cell4-r2
 
       jointscope reprocess --robot cell4-r2 --broker redis://127.0.0.1:6379/0 --json
+
+      jointscope reprocess --robot cell4-r2 --plan plan-2027.toml --replace
     """
     if not robot:
         raise ConfigError("give the robot: --robot ID")
@@ -235,7 +246,23 @@ def reprocess(
                      queue=queue)
     store = service.open_store(config.db_url)
     store.check_schema()
-    queued = jobs.reprocess_jobs(store, robot)
+    new_plan = None
+    if replace:
+        from jointscope.plan import TestPlan
+
+        new_plan = (config.plan() or TestPlan()).to_dict()
+        stale = jobs.stale_tests(store, robot, new_plan)
+        if stale and not yes and not typer.confirm(
+                f"Delete {len(stale)} test(s) of {robot} analysed under another plan (and the "
+                "baselines made from them) to analyse them again?", err=True):
+            raise typer.Exit(1)
+    result = jobs.reprocess_jobs(store, robot, replace_plan=new_plan)
+    queued = result.jobs
+    if result.replaced_tests:
+        baselines = (f"; baselines {', '.join(map(str, result.deleted_baselines))} deleted: "
+                     "set them again from the re-analysed healthy tests"
+                     if result.deleted_baselines else "")
+        note(f"{len(result.replaced_tests)} test(s) of {robot} replaced{baselines}")
     if not queued:
         _info(f"robot {robot} has no stored uploads")
         return

@@ -39,6 +39,7 @@ from sqlalchemy.orm import Session
 from jointscope import io
 from jointscope.errors import FormatError, IngestError, JointscopeError, StoreError
 from jointscope.monitor import service
+from jointscope.monitor.results import TestSummary
 from jointscope.monitor.service import IngestOutcome
 from jointscope.monitor.store import Store
 from jointscope.server.config import ServerConfig, safe_url_in
@@ -317,12 +318,54 @@ def mark_failed(store: Store, job_id: str, error: str) -> None:
             row.status, row.error, row.finished_at = "failed", error, datetime.now(UTC)
 
 
-def reprocess_jobs(store: Store, robot_id: str) -> list[JobInfo]:
+@dataclass(frozen=True)
+class Reprocessing:
+    """What :func:`reprocess_jobs` did.
+
+    Attributes
+    ----------
+    jobs : list of JobInfo
+        The new queued jobs, one per stored upload of the robot.
+    replaced_tests : tuple of int
+        Tests deleted to be analysed again under the new plan (their jobs ingest them as
+        new configurations).
+    deleted_baselines : tuple of int
+        Baselines made from replaced tests, deleted with them: set baselines again from the
+        re-analysed healthy tests.
+    """
+
+    jobs: list[JobInfo]
+    replaced_tests: tuple[int, ...] = ()
+    deleted_baselines: tuple[int, ...] = ()
+
+
+def stale_tests(store: Store, robot_id: str, plan: Mapping[str, Any]) -> list[TestSummary]:
+    """The robot's stored tests of uploads (the service's: there is a file to analyse
+    again) whose configuration under ``plan`` would differ from the one stored."""
+    from jointscope.plan import configuration_key
+
+    with Session(store.engine) as s:
+        uploaded = set(s.scalars(select(JobRow.upload_sha256).where(
+            JobRow.robot_id == robot_id)))
+    return [t for t in service.tests(store, robot_id) if t.recording_sha256 in uploaded
+            and configuration_key(t.excited_joint, t.posture, plan) != t.config_key]
+
+
+def reprocess_jobs(store: Store, robot_id: str, replace_plan: Mapping[str, Any] | None = None
+                   ) -> Reprocessing:
     """New queued jobs for every stored upload of a robot, each with the fields of its
-    latest job (after a change of plan, or once what failed them is fixed). Uploads whose
-    test is stored complete with that test."""
+    latest job (once what failed them is fixed, or after a change of plan).
+
+    Without ``replace_plan``, uploads whose test is stored complete with that test. With it
+    (the plan the workers now analyse with, :meth:`TestPlan.to_dict`), every stored test of
+    these uploads analysed under another plan is deleted — with the baselines made from it
+    — and its upload is analysed again as a new configuration. The job rows are written
+    before anything is deleted, so a crash in between leaves them queued (the in-process
+    worker resumes them; with Celery, run reprocess again)."""
     service.robot(store, robot_id)
     now = datetime.now(UTC)
+    stale = {t.recording_sha256: t for t in stale_tests(store, robot_id, replace_plan)} \
+        if replace_plan is not None else {}
     with Session(store.engine) as s, s.begin():
         latest: dict[str, JobRow] = {}
         for row in s.scalars(select(JobRow).where(JobRow.robot_id == robot_id)
@@ -331,7 +374,7 @@ def reprocess_jobs(store: Store, robot_id: str) -> list[JobInfo]:
         out = []
         for sha, old in latest.items():
             fields = IngestFields(old.robot_id, old.excited_joint, old.posture,
-                                  old.recorded_at, old.new_config,
+                                  old.recorded_at, old.new_config or sha in stale,
                                   json.loads(old.sensor_map) if old.sensor_map else None,
                                   old.sample_rate)
             row = _job_row(sha, fields, old.token_id, now)
@@ -339,7 +382,12 @@ def reprocess_jobs(store: Store, robot_id: str) -> list[JobInfo]:
             s.flush()
             upload = s.get(UploadRow, sha)
             out.append(_info(row, upload.filename if upload else ""))
-        return out
+    replaced, baselines = [], []
+    for t in stale.values():
+        gone = service.delete_test(store, t.id, with_baselines=True)
+        replaced.append(t.id)
+        baselines.extend(b.baseline.id for b in gone.baselines)
+    return Reprocessing(out, tuple(replaced), tuple(baselines))
 
 
 # -- processing (the worker's side) ------------------------------------------------------------
@@ -441,6 +489,6 @@ def _ingest(store: Store, config: ServerConfig, path: Path, sha: str,
                              service.assessment(store, existing)), True
 
 
-__all__ = ["STATUSES", "IngestFields", "JobInfo", "StoredUpload", "check_fields",
-           "create_job", "job", "mark_failed", "process", "reprocess_jobs", "save_upload",
-           "unfinished_jobs", "upload_path"]
+__all__ = ["STATUSES", "IngestFields", "JobInfo", "Reprocessing", "StoredUpload",
+           "check_fields", "create_job", "job", "mark_failed", "process", "reprocess_jobs",
+           "save_upload", "stale_tests", "unfinished_jobs", "upload_path"]
