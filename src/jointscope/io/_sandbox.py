@@ -302,8 +302,14 @@ def _send(out: Any, kind: bytes, payload: bytes) -> None:
 def zygote_main() -> int:
     """The zygote's main loop: import the readers, then fork a child per request line until
     stdin closes (the parent has gone)."""
+    import gc
+
     from jointscope import io  # noqa: F401  (imported once, here, for every child)
 
+    # Every object so far into the permanent generation: a child's collections then leave
+    # them alone, so it does not copy the pages they sit on (copy-on-write) just to look.
+    gc.collect()
+    gc.freeze()
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)  # stray prints of a library go to stderr, never into the protocol
     for line in sys.stdin.buffer:
@@ -311,6 +317,7 @@ def zygote_main() -> int:
         pid = os.fork()
         if pid == 0:  # the child: read the file, write its frame, and go
             try:
+                gc.disable()  # short-lived: the limits bound what it can allocate
                 os.close(r)
                 os.close(out.fileno())
                 _child(line.decode(), w)
