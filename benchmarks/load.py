@@ -6,7 +6,9 @@ each uploading its K recordings one after another without waiting for the outcom
 fires and forgets; its uploader polls later). Every robot has a baseline (set before the
 clock starts), so every test is analysed, stored and assessed as in the plant.
 
-Measured per number of workers, in one run:
+Before the clock starts, a robot of its own uploads two tests per worker process (each
+worker's first jobs import the analysis; a plant's workers run for weeks). Measured per
+number of workers, in one run:
 
 * tests per second end to end: N·K tests over the time from the first upload's start to
   the last job's finish (from the jobs table);
@@ -210,6 +212,16 @@ def wait_for(check, timeout: float, what: str) -> None:
         time.sleep(0.2)
 
 
+def _states(store) -> dict[str, int]:
+    from sqlalchemy import func, select
+    from sqlalchemy.orm import Session
+
+    from jointscope.server.schema import JobRow
+
+    with Session(store.engine) as s:
+        return dict(s.execute(select(JobRow.status, func.count()).group_by(JobRow.status)).all())
+
+
 def one_run(workers: int, concurrency: int, robots: int, files: list[Path], tmp: Path) -> Run:
     import httpx
     from sqlalchemy import select
@@ -225,10 +237,10 @@ def one_run(workers: int, concurrency: int, robots: int, files: list[Path], tmp:
     store.upgrade()
     procs = []
     try:
-        tokens = setup_fleet(store, robots, files[:3])
+        tokens = setup_fleet(store, robots + 1, files[:3])
+        warm_robot = max(tokens)  # the last one: warms the workers up, not measured
+        warm_token = tokens.pop(warm_robot)
         tests = files[3:]
-        before = db_size(store)
-        tables_before = table_sizes(store)
         port = free_port()
         common = ["--db", url, "--broker", REDIS, "--queue", queue,
                   "--upload-dir", str(tmp / f"uploads-{workers}")]
@@ -249,6 +261,16 @@ def one_run(workers: int, concurrency: int, robots: int, files: list[Path], tmp:
         wait_for(up, 60, "the server")
         wait_for(lambda: all("ready" in p.read_text(errors="replace") for p in logs[1:]),
                  60, "the workers")
+        # Warm-up, not measured: each worker process's first jobs import the analysis and
+        # compile what numba compiles; a plant's workers run for weeks.
+        n_warm = min(len(tests), 2 * workers * concurrency)
+        with httpx.Client(headers={"Authorization": f"Bearer {warm_token}"}, timeout=120) as h:
+            for path in tests[:n_warm]:
+                with open(path, "rb") as fh:
+                    h.post(f"{base}/tests", files={"file": (path.name, fh)}).raise_for_status()
+        wait_for(lambda: _states(store) == {"done": n_warm}, 600, "the warm-up jobs")
+        before = db_size(store)
+        tables_before = table_sizes(store)
         latencies: list[float] = []
         errors: list[str] = []
         lock = threading.Lock()
@@ -278,16 +300,15 @@ def one_run(workers: int, concurrency: int, robots: int, files: list[Path], tmp:
         total = len(tests) * robots
 
         def finished() -> bool:
-            with Session(store.engine) as s:
-                states = list(s.scalars(select(JobRow.status)))
-            return len(states) == total and all(x in ("done", "failed") for x in states)
+            states = _states(store)
+            return sum(states.values()) == total + n_warm and set(states) <= {"done", "failed"}
 
         wait_for(finished, 3600, "every job")
         cpu_after = cpu_seconds(groups, names)
         cpu = {k: round(1000 * (cpu_after[k] - cpu_before[k]) / total, 1) for k in cpu_after}
         cpu["sum"] = round(sum(cpu.values()), 1)
         with Session(store.engine) as s:
-            rows = list(s.scalars(select(JobRow)))
+            rows = list(s.scalars(select(JobRow).where(JobRow.robot_id != warm_robot)))
         t_end = max(r.finished_at.timestamp() for r in rows)
         failed = sum(r.status == "failed" for r in rows)
         if errors or failed:
