@@ -225,3 +225,26 @@ def test_every_form_control_has_a_label(site):
                    if not x.get("aria-label") and x.get("id") not in page.fors]
         assert not unnamed, (path, unnamed)
         assert all(img.get("alt") for img in page.images), path
+
+
+def test_a_test_id_beyond_the_database_s_range_is_a_404_page(tmp_path):
+    """Not the driver's OverflowError as a 500: the pages about a test check the id."""
+    from fastapi.testclient import TestClient
+
+    from jointscope.monitor import service
+    from jointscope.server import users
+    from jointscope.server.app import create_app
+    from jointscope.server.config import ServerConfig
+
+    store = service.open_store(f"sqlite:///{tmp_path / 'd.db'}")
+    store.upgrade()
+    users.add_user(store, "ann", "correct horse battery", "viewer")
+    with TestClient(create_app(ServerConfig(db_url=store.url, upload_dir=tmp_path),
+                               store=store)) as c:
+        page = c.get("/login")
+        token = page.text.split('name="csrf" value="')[1].split('"')[0]
+        c.post("/login", data={"name": "ann", "password": "correct horse battery",
+                               "csrf": token})
+        for suffix in ("", "/recording", "/frf.uff", "/report"):
+            r = c.get(f"/tests/{2**64}{suffix}")
+            assert r.status_code == 404 and "no test" in r.text, suffix

@@ -52,6 +52,7 @@ from jointscope.monitor.results import Assessment, verdict
 from jointscope.monitor.schema import AssessmentRow, MaintenanceEventRow, TestRow
 from jointscope.server import alerts, jobs, users
 from jointscope.server.auth import ENGINEERS
+from jointscope.server.fields import ROW_ID_MAX
 
 log = logging.getLogger("jointscope.server.dashboard")
 
@@ -243,6 +244,22 @@ def sparkline(scores: list[float], levels: list[str], alert: float, alarm: float
 
 
 _LEVEL_COLOUR = {"O": "#1d6b34", "S": "#8a5a00", "H": "#b23c00", "E": "#b00020"}
+
+
+def _test_request(request: Request, test_id: int) -> tuple[Any, Any, Any] | Response:
+    """Who asks, the store and the test's summary for a page about one test — or the
+    answer instead: the sign-in page, or 404 for a test that is not there (an id beyond
+    the database's range included, which the driver would refuse with an error)."""
+    me = _me(request)
+    if me is None:
+        return _to_login(request)
+    store = _store(request)
+    try:
+        if not 1 <= test_id <= ROW_ID_MAX:
+            raise StoreError(f"no test {test_id}")
+        return me, store, service.test_summary(store, test_id)
+    except StoreError:
+        return _refuse(request, 404, f"no test {test_id}", me)
 
 
 def fleet_rows(store, now: datetime | None = None) -> list[dict[str, Any]]:
@@ -591,14 +608,10 @@ def routes() -> APIRouter:
 
     @r.get("/tests/{test_id}/report")
     def report(request: Request, test_id: int) -> Response:
-        me = _me(request)
-        if me is None:
-            return _to_login(request)
-        store = _store(request)
-        try:
-            service.test_summary(store, test_id)
-        except StoreError:
-            return _refuse(request, 404, f"no test {test_id}", me)
+        got = _test_request(request, test_id)
+        if isinstance(got, Response):
+            return got
+        me, store, _info = got
         try:
             from jointscope.report.html import test_report
         except ImportError:
@@ -625,14 +638,10 @@ def routes() -> APIRouter:
 
     @r.get("/tests/{test_id}")
     def test_page(request: Request, test_id: int) -> Response:
-        me = _me(request)
-        if me is None:
-            return _to_login(request)
-        store = _store(request)
-        try:
-            info = service.test_summary(store, test_id)
-        except StoreError:
-            return _refuse(request, 404, f"no test {test_id}", me)
+        got = _test_request(request, test_id)
+        if isinstance(got, Response):
+            return got
+        me, store, info = got
         upload_dir = request.app.state.ctx.config.upload_dir
         raw = upload_file(store, upload_dir, info.recording_sha256)
         try:
@@ -648,14 +657,10 @@ def routes() -> APIRouter:
 
     @r.get("/tests/{test_id}/recording")
     def recording(request: Request, test_id: int) -> Response:
-        me = _me(request)
-        if me is None:
-            return _to_login(request)
-        store = _store(request)
-        try:
-            info = service.test_summary(store, test_id)
-        except StoreError:
-            return _refuse(request, 404, f"no test {test_id}", me)
+        got = _test_request(request, test_id)
+        if isinstance(got, Response):
+            return got
+        me, store, info = got
         raw = upload_file(store, request.app.state.ctx.config.upload_dir,
                           info.recording_sha256)
         if raw is not None:
@@ -673,14 +678,10 @@ def routes() -> APIRouter:
 
     @r.get("/tests/{test_id}/frf.uff")
     def frf_download(request: Request, test_id: int) -> Response:
-        me = _me(request)
-        if me is None:
-            return _to_login(request)
-        store = _store(request)
-        try:
-            service.test_summary(store, test_id)
-        except StoreError:
-            return _refuse(request, 404, f"no test {test_id}", me)
+        got = _test_request(request, test_id)
+        if isinstance(got, Response):
+            return got
+        me, store, _info = got
         try:
             data = frf_uff(store, test_id)
         except ImportError:
