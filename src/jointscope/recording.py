@@ -29,6 +29,12 @@ FORM_OF_QUANTITY: dict[str, str] = {
     "displacement": "receptance",
     "angle": "receptance",
     "position": "receptance",
+    # Motor current or torque: at high frequency the effort is inertia × acceleration, so
+    # its FRF from a velocity command behaves as an inertance; measured best-conditioned
+    # for the Hilbert check of the four forms tried (docs/method.md, "Joint-side sensors").
+    "effort": "inertance",
+    "torque": "inertance",
+    "current": "inertance",
 }
 
 #: Samples within one 12-bit step of the rail count as clipped.
@@ -70,6 +76,10 @@ class Channel:
     role : {"excitation", "response", "auxiliary"}
     quantity : str
         Physical quantity, e.g. ``"acceleration"``, ``"velocity_command"``, ``"angle"``.
+        A response's quantity sets its FRF form (:data:`FORM_OF_QUANTITY`): the
+        controller's signals are ``"angle"`` (an encoder: receptance),
+        ``"angular_velocity"`` (mobility) and ``"effort"``, ``"torque"`` or ``"current"``
+        (a motor's effort: inertance).
     unit : str
         Unit of the samples, e.g. ``"m/s^2"`` or ``"V"``.
     location : str

@@ -26,18 +26,25 @@ position = 0.05
 link = 2
 position = 0.6
 
+[sensors.enc_elbow]      # a joint-side sensor: one of the controller's own signals
+joint = "elbow"
+kind = "encoder"         # encoder | velocity | effort (motor current or torque)
+unit = "rad"             # optional, as is resolution (the signal's smallest step)
+
 [calibration.A]          # optional, per recorded channel: physical = (counts - offset) * gain
 offset = 0.0
 gain = 1.0
 full_scale = 2.5
 ```
 
-The sensors' order along the chain is what localisation uses: a change that appears at a
+A joint-side sensor sits at its joint: in chain order at the start of the link the joint
+drives. The sensors' order along the chain is what localisation uses: a change that appears at a
 sensor and at every sensor distal to it, but not proximally, lies across the joint between.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,11 +60,73 @@ class JointSpec:
     excitable: bool = True
 
 
+#: Kinds of joint-side sensors (the controller's own signals) → the recording quantity
+#: whose FRF form they give: encoder angle (receptance), joint velocity (mobility), motor
+#: current or torque (effort; see :data:`jointscope.recording.FORM_OF_QUANTITY`).
+JOINT_SENSOR_KINDS: dict[str, str] = {"encoder": "angle", "velocity": "angular_velocity",
+                                      "effort": "effort"}
+
+
 @dataclass(frozen=True)
 class SensorSpec:
+    """One response sensor: on a link (``link``, ``position``) or at a joint (``joint``,
+    ``kind``).
+
+    A joint-side sensor is one of the controller's own signals — the joint's encoder angle,
+    its velocity, or its motor's current or torque (``kind`` "encoder", "velocity",
+    "effort"). Its ``link`` is filled in from the joint (the link the joint drives, so
+    chain order puts it at that joint) and its ``position`` is 0.
+    """
+
     name: str
-    link: int  # 1-based: link k follows joint k-1 (0-based) in the chain
+    link: int = 0  # 1-based: link k follows joint k-1 (0-based) in the chain
     position: float = 0.0  # [m] from the link's proximal joint
+    #: Joint-side sensors: the joint's name ("" for a sensor on a link).
+    joint: str = ""
+    #: Joint-side sensors: "encoder", "velocity" or "effort" ("" for a sensor on a link).
+    kind: str = ""
+    #: Smallest step of the signal in its unit (an encoder's count [rad], a current
+    #: sensor's LSB [A]); None if not known. Informative, for data-quality checks.
+    resolution: float | None = None
+    #: Unit of the signal, e.g. "rad", "rad/s", "A", "N*m" ("" if not given).
+    unit: str = ""
+
+    @property
+    def joint_side(self) -> bool:
+        """True for one of the controller's own signals (a sensor at a joint)."""
+        return bool(self.joint)
+
+
+def _joint_side(s: SensorSpec, joints: list[str]) -> SensorSpec:
+    """A sensor checked for its side: a link sensor as given, a joint-side one with its
+    link and position filled in from its joint."""
+    key = f"sensors.{s.name}"
+    if not s.joint and not s.kind:
+        if s.resolution is not None or s.unit:
+            raise ConfigError(f"robot spec key {key!r}: resolution and unit are for sensors "
+                              "at a joint (joint = ..., kind = ...)")
+        if s.link == 0:
+            raise ConfigError(f"robot spec key {key!r} needs link = K (a sensor on a link) "
+                              'or joint = "NAME" with kind = "encoder" | "velocity" | "effort"'
+                              " (one of the controller's signals)")
+        return s
+    if not s.joint:
+        raise ConfigError(f"robot spec key {key + '.kind'!r} is for a sensor at a joint: give "
+                          f"its joint (joint = \"NAME\", one of {', '.join(joints)})")
+    if s.joint not in joints:
+        raise ConfigError(f"robot spec key {key + '.joint'!r}: no joint {s.joint!r} (joints: "
+                          f"{', '.join(joints)})")
+    if s.kind not in JOINT_SENSOR_KINDS:
+        raise ConfigError(f"robot spec key {key + '.kind'!r} must be one of "
+                          f"{', '.join(JOINT_SENSOR_KINDS)}, got {s.kind!r}")
+    link = joints.index(s.joint) + 1
+    if s.link not in (0, link) or s.position != 0.0:
+        raise ConfigError(f"robot spec key {key!r}: a sensor at joint {s.joint!r} sits at "
+                          f"link {link}, position 0; leave link and position out")
+    if s.resolution is not None and not (s.resolution > 0 and s.resolution < float("inf")):
+        raise ConfigError(f"robot spec key {key + '.resolution'!r} must be a positive number "
+                          f"(the signal's smallest step in its unit), got {s.resolution!r}")
+    return dataclasses.replace(s, link=link)
 
 
 @dataclass(frozen=True)
@@ -114,6 +183,8 @@ class RobotSpec:
             raise ConfigError("robot spec key 'joints': joint names must be unique")
         if not self.sensors:
             raise ConfigError("robot spec needs at least one entry in 'sensors'")
+        object.__setattr__(self, "sensors", tuple(_joint_side(s, names)
+                                                  for s in self.sensors))
         for s in self.sensors:
             if not 1 <= s.link <= len(self.joints):
                 raise ConfigError(f"robot spec key {f'sensors.{s.name}.link'!r} must be between 1 "
@@ -129,6 +200,11 @@ class RobotSpec:
                 raise ConfigError("robot spec key 'schedule_days' must be a positive number "
                                   f"of days, got {self.schedule_days!r}")
             object.__setattr__(self, "schedule_days", float(self.schedule_days))
+
+    @property
+    def joint_sensors(self) -> list[SensorSpec]:
+        """The joint-side sensors (the controller's signals), in chain order."""
+        return [s for s in self.sensors_in_chain_order() if s.joint_side]
 
     @property
     def schedule(self) -> float:
@@ -169,6 +245,18 @@ class RobotSpec:
         """Nested plain dict in the TOML layout (JSON-ready: an unset full scale and empty
         limits are left out, as TOML has no null)."""
         data = to_data(self)
+        for s in data["sensors"].values():
+            # Old specs read back unchanged: a link sensor writes only link and position, a
+            # joint-side one its joint, kind and what it gives of resolution and unit.
+            if s["joint"]:
+                del s["link"], s["position"]
+                if s["resolution"] is None:
+                    del s["resolution"]
+                if not s["unit"]:
+                    del s["unit"]
+            else:
+                for key in ("joint", "kind", "resolution", "unit"):
+                    del s[key]
         for c in data["calibration"].values():
             if c["full_scale"] is None:
                 del c["full_scale"]

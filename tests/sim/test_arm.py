@@ -11,7 +11,14 @@ from jointscope.signal import sweep_check
 from jointscope.sim.arm import ArmParams
 from jointscope.sim.elements import Friction
 from jointscope.sim.scenario import Scenario
-from jointscope.sim.twin import Test, linear_frf, run_test
+from jointscope.sim.twin import (
+    Test,
+    controller_signals,
+    linear_controller_frf,
+    linear_frf,
+    run_test,
+    twin_robot_spec,
+)
 
 
 def linear_robot() -> ArmParams:
@@ -37,6 +44,61 @@ def test_linear_rig_reproduces_its_linear_model_exactly(excited):
         H = np.fft.rfft(raw.sensors[:, seg], axis=-1)[:, b] / np.fft.rfft(u[seg])[b]
         truth = linear_frf(robot, test, np.array([f0]))[:, 0]
         np.testing.assert_allclose(H, truth, rtol=1e-4)
+
+
+@pytest.mark.parametrize("excited", ["shoulder", "elbow"])
+def test_linear_rig_s_controller_signals_reproduce_its_linear_model_exactly(excited):
+    """The encoders, joint velocities and motor efforts of both joints (the excited one's
+    own effort and the held one's) in stepped sines: the linear model's to 1e-4."""
+    fs, n = 125.0, 5000
+    robot, test = linear_robot(), Test(excited)
+    quiet = dataclasses.replace(robot, controller=dataclasses.replace(
+        robot.controller, torque_noise=0.0, current_noise=0.0, bits=52))
+    for f0 in (1.953125, 27.34375, 58.59375):
+        u = 0.3 * np.sin(2 * np.pi * f0 * np.arange(n) / fs)
+        raw = run_test(robot, test, u)
+        signals = controller_signals(quiet, raw, fs, np.random.default_rng(0))
+        seg = slice(n - 1280, n)
+        b = round(f0 * 1280 / fs)
+        truth = linear_controller_frf(robot, test, np.array([f0]))
+        assert set(signals) == set(truth)
+        for name, y in signals.items():
+            H = np.fft.rfft(y[seg])[b] / np.fft.rfft(u[seg])[b]
+            np.testing.assert_allclose(H, truth[name][0], rtol=1e-4, err_msg=name)
+
+
+def test_controller_signals_are_quantised_and_noisy_as_a_drive_reports_them():
+    """Encoders step by 2π/counts, velocities by that × fs, efforts by the converter's
+    LSB, with the current sensor's noise about the noiseless effort."""
+    sc = Scenario().with_overrides({"test.sensors": "controller"})
+    rec = sc.simulate()
+    robot = sc.realise(np.random.default_rng(sc.seed))
+    step = 2 * np.pi / robot.encoder_counts
+    for j in ("shoulder", "elbow"):
+        enc = rec.samples(f"enc_{j}")
+        np.testing.assert_allclose(enc / step, np.round(enc / step), atol=1e-6)
+        vel = rec.samples(f"vel_{j}")
+        np.testing.assert_allclose(vel[1:], np.diff(enc) * 125.0)
+    c = robot.controller
+    lsb = 2 * c.current_range / 2**c.bits
+    cur = rec.samples("eff_elbow")
+    np.testing.assert_allclose(cur / lsb, np.round(cur / lsb), atol=1e-9)
+    assert {ch.name for ch in rec.by_role("response")} == {
+        f"{p}_{j}" for p in ("enc", "vel", "eff") for j in ("shoulder", "elbow")}
+    assert rec.channel("A").role == "auxiliary"
+    assert rec.channel("eff_elbow").unit == "A" and rec.channel("eff_shoulder").unit == "N*m"
+    # Its robot spec names the same sensors, at the joints.
+    spec = twin_robot_spec(sensors="controller")
+    assert set(spec.sensor_names) == {c.name for c in rec.by_role("response")}
+    assert all(s.joint_side for s in spec.sensors)
+
+
+def test_accelerometer_samples_do_not_depend_on_the_response_set():
+    a = Scenario().simulate()
+    b = Scenario().with_overrides({"test.sensors": "both"}).simulate()
+    np.testing.assert_array_equal(a.samples("A"), b.samples("A"))
+    assert b.channel("enc_elbow").role == "response" and a.channel("enc_elbow").role == (
+        "auxiliary")
 
 
 def reliable_lines(frf, command):

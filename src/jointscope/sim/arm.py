@@ -111,6 +111,23 @@ class SensorChain:
 
 
 @dataclass(frozen=True)
+class ControllerSignals:
+    """The controller's own signals as it reports them at the control rate.
+
+    Encoders are quantised by ``ArmParams.encoder_counts``; joint velocities are the
+    encoders' backward differences over one control period (as a drive computes them);
+    motor efforts go through a current/torque sensor: noise, then a converter of ``bits``
+    over ± the range.
+    """
+
+    torque_range: float = 60.0  # shoulder torque sensing range ±[N·m] (the drive's limit)
+    current_range: float = 20.0  # elbow motor current sensing range ±[A]
+    bits: int = 12
+    torque_noise: float = 0.02  # RMS [N·m]
+    current_noise: float = 0.01  # RMS [A]
+
+
+@dataclass(frozen=True)
 class ArmParams:
     """Everything physical about the rig. Defaults give resonances spread over 0–60 Hz."""
 
@@ -123,6 +140,7 @@ class ArmParams:
     elbow_pid: Pid = field(default_factory=lambda: Pid(120.0, 20.0, 1.0))
     sensors: SensorChain = field(default_factory=SensorChain)
     encoder_counts: int = 2**18  # per revolution; 0 for ideal encoders
+    controller: ControllerSignals = field(default_factory=ControllerSignals)
     #: Sensor positions: (link, distance from the link's hub [m]).
     positions: tuple = (("link1", 0.1), ("link1", 0.65), ("link2", 0.05), ("link2", 0.6))
 
@@ -140,6 +158,13 @@ class ArmParams:
             raise ConfigError("payload' must be >= 0")
         if self.encoder_counts < 0:
             raise ConfigError("encoder_counts' must be >= 0")
+        c = self.controller
+        for key in ("torque_range", "current_range", "bits"):
+            if not getattr(c, key) > 0:
+                raise ConfigError(f"controller.{key}' must be positive")
+        for key in ("torque_noise", "current_noise"):
+            if not getattr(c, key) >= 0:
+                raise ConfigError(f"controller.{key}' must be >= 0")
         e = self.elbow
         for key in ("inductance", "resistance", "torque_constant", "rotor_inertia",
                     "gear_ratio", "contact_stiffness", "hub_inertia", "housing_mass"):

@@ -41,8 +41,9 @@ def run(
     """Simulate ``n_ticks`` control periods; fill the output arrays.
 
     Phi (n_x, n_x), G (n_x, 3 + n): the ZOH discretisation of the linear part at the
-    physics step, inputs [u_shoulder, u_elbow, Δe_a, forces (n)]. C_sensors (4, n_x).
-    out_sensors (n_ticks, 4): low-passed sensor voltages before the A/D;
+    physics step, inputs [u_shoulder, u_elbow, Δe_a, forces (n)]. C_sensors (m, n_x): rows of
+    the state sampled at every tick (the four sensors first, then any others).
+    out_sensors (n_ticks, m): those samples (the low-passed sensor voltages before the A/D);
     out_enc (n_ticks, 2): quantised shoulder and elbow (θm/N) encoder angles [rad];
     out_effort (n_ticks,): the held joint's PID command [V].
     """
@@ -65,7 +66,7 @@ def run(
     enc_step = par[P_ENC_STEP]
     for k in range(n_ticks):
         # Sample (the command of this tick has not acted yet).
-        for s in range(4):
+        for s in range(C_sensors.shape[0]):
             acc = 0.0
             for i in range(n_x):
                 acc += C_sensors[s, i] * x[i]

@@ -32,6 +32,18 @@ from jointscope.sim.arm import (
 
 JOINTS = ("shoulder", "elbow")
 
+#: Which channels of a test are responses (the others stay auxiliary): the accelerometers
+#: A–D, the controller's own signals (encoders, joint velocities, motor efforts), or both.
+RESPONSE_SETS = ("accelerometers", "controller", "both")
+
+#: The controller's signals of each joint, by channel name prefix: (quantity, unit, kind).
+CONTROLLER_CHANNELS = {"enc": ("angle", "rad", "encoder"),
+                       "vel": ("angular_velocity", "rad/s", "velocity"),
+                       "eff": ("effort", "", "effort")}
+#: Effort units: the shoulder's direct drive reports its torque, the elbow's DC motor its
+#: armature current.
+EFFORT_UNITS = {"shoulder": "N*m", "elbow": "A"}
+
 
 @dataclass(frozen=True)
 class Test:
@@ -43,10 +55,15 @@ class Test:
     posture: float = 0.0  # elbow angle φ0 [deg]
     sample_rate: float = 125.0  # control and sampling rate [Hz]
     substeps: int = 32  # physics steps per control period
+    #: Response channels of the recording: one of :data:`RESPONSE_SETS`.
+    sensors: str = "accelerometers"
 
     def __post_init__(self) -> None:
         if self.excited not in JOINTS:
             raise ConfigError(f"'excited' must be one of {JOINTS}, got {self.excited!r}")
+        if self.sensors not in RESPONSE_SETS:
+            raise ConfigError(f"'sensors' must be one of {', '.join(RESPONSE_SETS)}, got "
+                              f"{self.sensors!r}")
         if not self.sample_rate > 0:
             raise ConfigError("'sample_rate' must be positive")
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
@@ -95,6 +112,9 @@ class RawTest:
     sensors: np.ndarray  # (4, n) filtered sensor voltages [V]
     encoders: np.ndarray  # (2, n) shoulder and elbow angles [rad]
     effort: np.ndarray  # (n,) held joint's command [V]
+    #: (2, n): the shoulder motor's torque [N·m] and the elbow motor's armature current
+    #: [A] at the ticks, before their sensors (the commanded, unsaturated torque).
+    efforts: np.ndarray
 
 
 def run_test(params: ArmParams, test: Test, command: np.ndarray) -> RawTest:
@@ -107,14 +127,56 @@ def run_test(params: ArmParams, test: Test, command: np.ndarray) -> RawTest:
     T = 1.0 / test.sample_rate
     Phi, G = _zoh(lin.A, lin.B, T / test.substeps)
     dofs, fric = _friction_table(params)
-    out_s = np.zeros((n, 4))
+    rows = np.vstack([lin.C[:4], _effort_state_rows(lin.n_x)])
+    out_s = np.zeros((n, rows.shape[0]))
     out_e = np.zeros((n, 2))
     out_u = np.zeros(n)
-    kern.run(n, test.substeps, T, N_DOF, Phi, G, np.ascontiguousarray(lin.C[:4]), dofs, fric,
+    kern.run(n, test.substeps, T, N_DOF, Phi, G, np.ascontiguousarray(rows), dofs, fric,
              _parameter_vector(params, test.excited), JOINTS.index(test.excited), command,
              THETA1, THETAM, THETA2, out_s, out_e, out_u)
-    return RawTest(command=command, sensors=out_s.T.copy(), encoders=out_e.T.copy(),
-                   effort=out_u)
+    u_sh = command if test.excited == "shoulder" else out_u
+    sh = params.shoulder
+    efforts = np.stack([sh.velocity_gain * (sh.command_gain * u_sh - out_s[:, 4]), out_s[:, 5]])
+    return RawTest(command=command, sensors=out_s[:, :4].T.copy(), encoders=out_e.T.copy(),
+                   effort=out_u, efforts=efforts)
+
+
+def _effort_state_rows(n_x: int) -> np.ndarray:
+    """Rows of the state read for the efforts: the shoulder's velocity θ̇1 (its torque is
+    K (k_cmd·u − θ̇1)) and the elbow's armature current."""
+    rows = np.zeros((2, n_x))
+    rows[0, N_DOF + THETA1] = 1.0
+    rows[1, 2 * N_DOF] = 1.0
+    return rows
+
+
+def quantise(x: np.ndarray, full_scale: float, bits: int) -> np.ndarray:
+    """A converter of ``bits`` over ±``full_scale``: clipped and rounded to its steps."""
+    lsb = 2 * full_scale / 2**bits
+    return np.clip(np.round(x / lsb), -(2 ** (bits - 1)), 2 ** (bits - 1) - 1) * lsb
+
+
+def controller_signals(params: ArmParams, raw: RawTest, sample_rate: float,
+                       rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """The controller's signals of a test as it reports them, by channel name.
+
+    ``enc_<joint>``: the quantised encoder angles [rad]; ``vel_<joint>``: their backward
+    differences × the control rate [rad/s] (0 at the first tick); ``eff_<joint>``: the
+    shoulder's torque [N·m] and the elbow's current [A] with the current sensor's noise and
+    converter (:class:`jointscope.sim.arm.ControllerSignals`).
+    """
+    c = params.controller
+    vel = np.diff(raw.encoders, axis=1, prepend=raw.encoders[:, :1]) * sample_rate
+    noise = np.array([c.torque_noise, c.current_noise])[:, None]
+    eff = raw.efforts + noise * rng.standard_normal(raw.efforts.shape)
+    eff = np.stack([quantise(eff[0], c.torque_range, c.bits),
+                    quantise(eff[1], c.current_range, c.bits)])
+    out: dict[str, np.ndarray] = {}
+    for i, j in enumerate(JOINTS):
+        out[f"enc_{j}"] = raw.encoders[i]
+        out[f"vel_{j}"] = vel[i]
+        out[f"eff_{j}"] = eff[i]
+    return out
 
 
 def ad_convert(volts: np.ndarray, params: ArmParams, rng: np.random.Generator) -> np.ndarray:
@@ -128,22 +190,34 @@ def ad_convert(volts: np.ndarray, params: ArmParams, rng: np.random.Generator) -
 
 def to_recording(params: ArmParams, test: Test, raw: RawTest, rng: np.random.Generator,
                  metadata: dict | None = None) -> Recording:
-    """Package a test as a Recording: excitation, sensors A–D, encoders, control effort."""
+    """Package a test as a Recording: excitation, sensors A–D, the controller's signals
+    (encoders ``enc_*``, joint velocities ``vel_*``, motor efforts ``eff_*``; see
+    :func:`controller_signals`) and the held joint's command ``effort``.
+
+    ``test.sensors`` chooses the responses: the accelerometers, the controller's signals
+    or both; the others are auxiliary channels. The accelerometers' noise is drawn first,
+    so a test's accelerometer samples do not depend on the choice.
+    """
     sensors = ad_convert(raw.sensors, params, rng)
     fs = params.sensors.full_scale
+    acc_role = "auxiliary" if test.sensors == "controller" else "response"
+    ctl_role = "auxiliary" if test.sensors == "accelerometers" else "response"
     channels = [Channel("u", "excitation", "velocity_command", "V", test.excited)]
     for name, (link, pos) in zip(SENSORS, params.positions, strict=True):
-        channels.append(Channel(name, "response", "acceleration", "V", f"{link}@{pos:g}m",
+        channels.append(Channel(name, acc_role, "acceleration", "V", f"{link}@{pos:g}m",
                                 full_scale=fs))
-    channels += [
-        Channel("enc_shoulder", "auxiliary", "angle", "rad", "shoulder"),
-        Channel("enc_elbow", "auxiliary", "angle", "rad", "elbow"),
-        Channel("effort", "auxiliary", "velocity_command", "V",
-                "elbow" if test.excited == "shoulder" else "shoulder"),
-    ]
-    data = np.vstack([raw.command[None], sensors, raw.encoders, raw.effort[None]])
+    ctl = controller_signals(params, raw, test.sample_rate, rng)
+    for name in ctl:
+        prefix, joint = name.split("_", 1)
+        quantity, unit, _ = CONTROLLER_CHANNELS[prefix]
+        channels.append(Channel(name, ctl_role, quantity, unit or EFFORT_UNITS[joint], joint))
+    channels.append(Channel("effort", "auxiliary", "velocity_command", "V",
+                            "elbow" if test.excited == "shoulder" else "shoulder"))
+    data = np.vstack([raw.command[None], sensors, *ctl.values(), raw.effort[None]])
     meta = {"excited_joint": test.excited, "posture_deg": test.posture,
             "substeps": test.substeps, **(metadata or {})}
+    if test.sensors != "accelerometers":
+        meta["responses"] = test.sensors
     return Recording(tuple(channels), data, test.sample_rate, meta)
 
 
@@ -298,6 +372,50 @@ def linear_frf(params: ArmParams, test: Test, f: np.ndarray) -> np.ndarray:
     return out
 
 
+def linear_controller_frf(params: ArmParams, test: Test, f: np.ndarray) -> dict[str, np.ndarray]:
+    """Exact FRFs from the excitation command [V] to the controller's signals, without
+    encoder quantisation, sensor noise or converters.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n_freq,), complex
+        By channel name as in :func:`controller_signals`: ``enc_*`` [rad/V], ``vel_*``
+        [(rad/s)/V] (the backward difference: ``enc`` × (1 − z⁻¹)·fs), ``eff_shoulder``
+        [(N·m)/V] and ``eff_elbow`` [A/V]. The line at f = 0 is 0 (the excited joint's
+        free angle integrates the command).
+    """
+    Acl, Bcl, _ = closed_loop(params, test)
+    lin = linear_part(build_model(params, test.posture), params)
+    T = 1.0 / test.sample_rate
+    nx = lin.n_x
+    hold = 1 - JOINTS.index(test.excited)
+    pid = params.elbow_pid if test.excited == "shoulder" else params.shoulder_pid
+    # The held joint's command over the closed-loop state [x, I, e_prev] (see closed_loop).
+    u_hold = np.zeros(nx + 2)
+    u_hold[:nx] = -(pid.kp + pid.ki * T + pid.kd / T) * lin.C[4 + hold]
+    u_hold[nx], u_hold[nx + 1] = pid.ki, -pid.kd / T
+    sh = params.shoulder
+    C = np.zeros((4, nx + 2))
+    D = np.zeros(4)
+    C[0, :nx], C[1, :nx] = lin.C[4], lin.C[5]
+    C[2, N_DOF + THETA1] = -sh.velocity_gain
+    if test.excited == "shoulder":
+        D[2] = sh.velocity_gain * sh.command_gain
+    else:
+        C[2] += sh.velocity_gain * sh.command_gain * u_hold
+    C[3, 2 * N_DOF] = 1.0
+    f = np.asarray(f, dtype=float)
+    z = np.exp(2j * np.pi * f / test.sample_rate)
+    H = np.zeros((4, z.size), complex)
+    eye = np.eye(nx + 2)
+    for k, zk in enumerate(z):
+        if f[k] > 0:
+            H[:, k] = C @ np.linalg.solve(zk * eye - Acl, Bcl) + D
+    diff = (1 - 1 / z) * test.sample_rate
+    return {"enc_shoulder": H[0], "vel_shoulder": H[0] * diff, "eff_shoulder": H[2],
+            "enc_elbow": H[1], "vel_elbow": H[1] * diff, "eff_elbow": H[3]}
+
+
 # --- the twin as the maintenance engine sees it --------------------------------------------
 
 #: The robot model name of the twin: the engine's shipped signature library is made for it.
@@ -305,14 +423,27 @@ TWIN_MODEL = "twin-2link"
 
 
 def twin_robot_spec(robot_id: str = "twin-1", model: str = TWIN_MODEL,
-                    params: ArmParams | None = None) -> RobotSpec:
+                    params: ArmParams | None = None, sensors: str = "accelerometers"
+                    ) -> RobotSpec:
     """The twin as a robot spec: its two joints and
     its sensors A–D where the twin's parameters put them (``examples/robot_twin.toml`` is
     this spec, checked by a test). ``model`` may name a model without fault signatures, to
-    try the engine's model-free localisation on the twin."""
+    try the engine's model-free localisation on the twin. ``sensors`` (one of
+    :data:`RESPONSE_SETS`) chooses the accelerometers, the controller's signals
+    (``enc_*``, ``vel_*``, ``eff_*`` at each joint) or both, as :class:`Test` does."""
+    if sensors not in RESPONSE_SETS:
+        raise ConfigError(f"sensors must be one of {', '.join(RESPONSE_SETS)}, got {sensors!r}")
     params = params or ArmParams()
     link_index = {"link1": 1, "link2": 2}
+    table: dict[str, dict] = {}
+    if sensors != "controller":
+        table.update({name: {"link": link_index[link], "position": float(pos)}
+                      for name, (link, pos) in zip(SENSORS, params.positions, strict=True)})
+    if sensors != "accelerometers":
+        for j in JOINTS:
+            for prefix, (_, unit, kind) in CONTROLLER_CHANNELS.items():
+                table[f"{prefix}_{j}"] = {"joint": j, "kind": kind,
+                                          "unit": unit or EFFORT_UNITS[j]}
     return RobotSpec.from_dict({
         "id": robot_id, "model": model, "joints": [{"name": j} for j in JOINTS],
-        "sensors": {name: {"link": link_index[link], "position": float(pos)}
-                    for name, (link, pos) in zip(SENSORS, params.positions, strict=True)}})
+        "sensors": table})
