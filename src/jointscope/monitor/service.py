@@ -274,12 +274,15 @@ def ingest_result(store: Store, result, recording: bytes, *, robot_id: str | Non
         meta = {**dict(result.metadata), "excited_joint": ident.excited_joint,
                 "posture_deg": ident.posture, "recorded_at": ident.recorded_at.isoformat()}
         first = next(iter(result.channels.values()))
+        forms = {sensor_map.get(n, n) if sensor_map else n: c.frf.form
+                 for n, c in result.channels.items() if c.frf.form != first.frf.form}
         new = NewTest(robot=ident.robot, recorded_at=ident.recorded_at,
                       excited_joint=ident.excited_joint, posture=ident.posture,
                       plan=result.plan.to_dict(), metadata=meta,
                       warnings=tuple(result.warnings), form=first.frf.form,
                       arrays=TestArrays.from_channels(result.f, channels, list(channels)),
-                      recording=recording, recording_in_database=recording_in_database)
+                      recording=recording, recording_in_database=recording_in_database,
+                      forms=forms)
         stored = repo.baseline(ident.robot, new.config_key)
         if assess and stored is not None:
             # All or nothing: a test its baseline cannot score is not stored either.

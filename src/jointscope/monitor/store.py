@@ -30,7 +30,7 @@ import re
 import sqlite3
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
@@ -49,6 +49,7 @@ from sqlalchemy.orm import Session
 from jointscope.errors import StoreError
 from jointscope.monitor.baseline import Baseline
 from jointscope.monitor.engine import ScorePoint, aware
+from jointscope.monitor.quantify import FaultSize
 from jointscope.monitor.results import Assessment, TestSummary
 from jointscope.monitor.schema import (
     AssessmentRow,
@@ -178,6 +179,9 @@ class NewTest:
         Keep the file's bytes in the database (the workstation's store). False where the
         caller keeps the file under its SHA-256 itself (the fleet service's upload store):
         the database then records its hash and size only.
+    forms : mapping of str to str
+        Per sensor, its FRF's form where it differs from ``form`` (a test with
+        accelerometers and the controller's encoders and efforts holds several).
     """
 
     robot: str
@@ -191,6 +195,7 @@ class NewTest:
     arrays: TestArrays
     recording: bytes
     recording_in_database: bool = True
+    forms: Mapping[str, str] = field(default_factory=dict)
 
     @functools.cached_property
     def config_key(self) -> str:
@@ -587,7 +592,8 @@ class Repository:
         # Bulk inserts (one statement per table): a hundred ORM objects per test were a
         # sixth of a fleet service job's CPU.
         self.s.execute(insert(SpectrumRow), [
-            {"test_id": row.id, "sensor_id": sensors[name], "form": test.form, "f": axis,
+            {"test_id": row.id, "sensor_id": sensors[name],
+             "form": test.forms.get(name, test.form), "f": axis,
              "frf": _spectrum_npy(a.frf[i], "frf"), "htf": _spectrum_npy(a.htf[i], "htf"),
              "coherence": _spectrum_npy(a.coherence[i], "coherence")}
             for i, name in enumerate(a.sensors)])
@@ -816,12 +822,13 @@ class Repository:
         if test is None:
             raise StoreError(f"no test {test_id}")
         rows = self.s.execute(
-            select(TestRow.recorded_at, AssessmentRow.score)
+            select(TestRow.recorded_at, AssessmentRow.score, AssessmentRow.detail)
             .join(AssessmentRow, AssessmentRow.test_id == TestRow.id)
             .where(TestRow.robot_id == test.robot_id, TestRow.config_key == test.config_key,
                    TestRow.id != test_id, TestRow.recorded_at <= test.recorded_at)
             .order_by(TestRow.recorded_at)).all()
-        return [ScorePoint(aware(t), float(score)) for t, score in rows]
+        return [ScorePoint(aware(t), float(score), _fault_size(detail))
+                for t, score, detail in rows]
 
     def assessment(self, test_id: int) -> Assessment | None:
         """The stored assessment of a test (None if it has none)."""
@@ -997,6 +1004,13 @@ def _baseline_from(data: bytes) -> Baseline:
                     log_ratio_mean=frozen("log_ratio_mean"),
                     log_ratio_std=frozen("log_ratio_std"), weight=frozen("weight"),
                     n_tests=int(z["n_tests"]))
+
+
+def _fault_size(detail: str) -> FaultSize | None:
+    """The fault size an assessment's stored detail records (None: none, or a detail from
+    before sizes were estimated)."""
+    d = json.loads(detail).get("fault_size")
+    return FaultSize.from_dict(d) if d else None
 
 
 @functools.lru_cache(maxsize=4096)

@@ -192,6 +192,33 @@ class SerialModel:
                 out[:, k] = Cd @ np.linalg.solve(zk * eye - Ad, Bd[:, 0])
         return out
 
+    def sampled_controller_frf(self, excited: str | int, f: Sequence[float],
+                               sample_rate: float) -> dict[str, np.ndarray]:
+        """FRFs of the sampled-data test to the controller's own signals (no quantisation,
+        noise or converter), as :func:`to_recording` names its channels.
+
+        Returns
+        -------
+        dict of str to ndarray, shape (n_joints, n_freq), complex
+            ``"enc"``: each joint's encoder angle (motor angle at the joint) [rad/(rad/s)];
+            ``"vel"``: its backward difference × fs [(rad/s)/(rad/s)]; ``"tau"``: each
+            motor's torque in joint units [(N·m)/(rad/s)]. The line at f = 0 is 0.
+        """
+        sys = self.system(excited)
+        Ad, Bd = zoh(sys.A, sys.B[:, None], 1.0 / sample_rate)
+        n, ns = self.n, sys.n_sensors
+        C = np.vstack([sys.C[ns + n: ns + 2 * n], sys.C[ns + 2 * n:]])
+        D = np.concatenate([sys.D[ns + n: ns + 2 * n], sys.D[ns + 2 * n:]])
+        f = np.asarray(f, dtype=float)
+        z = np.exp(2j * np.pi * f / sample_rate)
+        out = np.zeros((2 * n, f.size), complex)
+        eye = np.eye(Ad.shape[0])
+        for k, zk in enumerate(z):
+            if f[k] > 0:
+                out[:, k] = C @ np.linalg.solve(zk * eye - Ad, Bd[:, 0]) + D
+        diff = (1 - 1 / np.where(f > 0, z, 1)) * sample_rate
+        return {"enc": out[:n], "vel": out[:n] * diff, "tau": out[n:]}
+
     def discrete(self, excited: str | int, sample_rate: float,
                  sensors: SensorChain | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -574,13 +601,59 @@ def _kernel(n_ticks, n_sub, n, Phi, G, C_volts, C_tau, D_tau, fric_dofs, fric, k
                 x[i] = x_new[i]
 
 
+@dataclass(frozen=True)
+class TorqueSensing:
+    """How a drive reports its motor torque: noise, then a converter of ``bits`` over ± the
+    drive's torque limit (the current sensor's range, in joint units)."""
+
+    noise_fraction: float = 2.5e-4  # RMS noise / torque limit (0.04 N·m at 150 N·m)
+    bits: int = 16
+
+    def __post_init__(self) -> None:
+        if not self.noise_fraction >= 0 or not (isinstance(self.bits, int) and self.bits > 1):
+            raise ConfigError("torque sensing: noise_fraction must be >= 0 and bits an "
+                              "integer > 1")
+
+
+def controller_signals(model: SerialModel, raw: SerialRaw, sample_rate: float,
+                       rng: np.random.Generator, torque: TorqueSensing | None = None
+                       ) -> dict[str, np.ndarray]:
+    """The controller's signals as a drive reports them, by channel name: ``enc_<joint>``
+    (the quantised encoders [rad]), ``vel_<joint>`` (their backward differences × fs
+    [rad/s], 0 at the first tick), ``tau_<joint>`` (the motor torques [N·m] with the
+    current sensor's noise and converter, :class:`TorqueSensing`)."""
+    from jointscope.sim.twin import quantise
+
+    torque = torque or TorqueSensing()
+    limit = np.array([d.torque_limit for d in model.robot.drives])[:, None]
+    vel = np.diff(raw.encoders, axis=1, prepend=raw.encoders[:, :1]) * sample_rate
+    tau = raw.torques + torque.noise_fraction * limit * rng.standard_normal(raw.torques.shape)
+    tau = np.stack([quantise(t, float(lim[0]), torque.bits) for t, lim in zip(tau, limit,
+                                                                               strict=True)])
+    out: dict[str, np.ndarray] = {}
+    for prefix, values in (("enc", raw.encoders), ("vel", vel), ("tau", tau)):
+        for j, row in zip(model.robot.joint_names, values, strict=True):
+            out[f"{prefix}_{j}"] = row
+    return out
+
+
+#: Quantity and unit of the controller's channels, by name prefix.
+_CONTROLLER_QUANTITIES = {"enc": ("angle", "rad"), "vel": ("angular_velocity", "rad/s"),
+                          "tau": ("torque", "N*m")}
+
+
 def to_recording(model: SerialModel, excited: str | int, raw: SerialRaw,
                  rng: np.random.Generator, *, sample_rate: float = 125.0,
                  sensors: SensorChain | None = None, posture_deg: float | None = None,
-                 recorded_at: str | None = None, metadata: Mapping | None = None
+                 recorded_at: str | None = None, metadata: Mapping | None = None,
+                 responses: str = "accelerometers", torque: TorqueSensing | None = None
                  ) -> Recording:
     """A test as a Recording: the command, the sensors through noise and the A/D of the
-    two-link twin (:func:`jointscope.sim.twin.ad_convert`), the motor encoders and torques.
+    two-link twin (:func:`jointscope.sim.twin.ad_convert`), and the controller's signals
+    (:func:`controller_signals`: encoders ``enc_*``, joint velocities ``vel_*``, motor
+    torques ``tau_*``). ``responses`` — "accelerometers", "controller" or "both" — says
+    which are response channels; the others are auxiliary. The accelerometers' noise is
+    drawn first, so their samples do not depend on it.
 
     Metadata for the ingest contract: ``robot_id``, ``excited_joint``, ``posture_deg`` and
     ``recorded_at`` (ISO 8601, default now). The contract's posture is one angle; a serial
@@ -595,16 +668,25 @@ def to_recording(model: SerialModel, excited: str | int, raw: SerialRaw,
             raise ConfigError("the ingest contract's posture_deg is one angle: give "
                               "posture_deg= to label a posture other than the reference one")
         posture_deg = 0.0
+    from jointscope.sim.twin import RESPONSE_SETS
+
+    if responses not in RESPONSE_SETS:
+        raise ConfigError(f"responses must be one of {', '.join(RESPONSE_SETS)}, got "
+                          f"{responses!r}")
+    acc_role = "auxiliary" if responses == "controller" else "response"
+    ctl_role = "auxiliary" if responses == "accelerometers" else "response"
     volts = ad_convert(raw.sensors, ArmParams(sensors=chain), rng)
     names = model.robot.joint_names
     channels = [Channel("u", "excitation", "velocity_command", "rad/s", names[e])]
     for site in model.robot.sites:
-        channels.append(Channel(site.name, "response", "acceleration", "V",
+        channels.append(Channel(site.name, acc_role, "acceleration", "V",
                                 f"{site.link}@{np.linalg.norm(site.offset):.3g}m",
                                 full_scale=chain.full_scale))
-    channels += [Channel(f"enc_{j}", "auxiliary", "angle", "rad", j) for j in names]
-    channels += [Channel(f"tau_{j}", "auxiliary", "torque", "N*m", j) for j in names]
-    data = np.vstack([raw.command[None], volts, raw.encoders, raw.torques])
+    ctl = controller_signals(model, raw, sample_rate, rng, torque)
+    for name in ctl:
+        prefix, joint = name.split("_", 1)
+        channels.append(Channel(name, ctl_role, *_CONTROLLER_QUANTITIES[prefix], joint))
+    data = np.vstack([raw.command[None], volts, *ctl.values()])
     when = recorded_at or datetime.now(UTC).isoformat(timespec="seconds")
     spec = model.robot.spec
     meta = {"robot_id": spec.id, "model": spec.model, "twin": "serial",
@@ -618,13 +700,15 @@ def simulate(robot: SerialRobot, excited: str, command: Sequence[float], *,
              posture: Sequence[float] | None = None, sample_rate: float = 125.0,
              substeps: int = 32, faults: Faults | None = None, seed: int = 0,
              sensors: SensorChain | None = None, posture_deg: float | None = None,
-             recorded_at: str | None = None) -> Recording:
+             recorded_at: str | None = None, responses: str = "accelerometers"
+             ) -> Recording:
     """One excitation test of a serial robot as a Recording (see :func:`run_test`,
-    :func:`to_recording`)."""
+    :func:`to_recording`; ``responses``: "accelerometers", "controller" or "both")."""
     model = build_model(robot, posture)
     model.check_stability(excited)
     raw = run_test(model, excited, command, sample_rate=sample_rate, substeps=substeps,
                    sensors=sensors, faults=faults)
     return to_recording(model, excited, raw, np.random.default_rng(seed),
                         sample_rate=sample_rate, sensors=sensors, posture_deg=posture_deg,
-                        recorded_at=recorded_at, metadata={"seed": seed, "substeps": substeps})
+                        recorded_at=recorded_at, metadata={"seed": seed, "substeps": substeps},
+                        responses=responses)
