@@ -138,7 +138,8 @@ class Calibration:
 
 #: Keys of a robot's own condition limits (``[limits]``; jointscope.monitor.assess.Limits).
 LIMIT_KEYS = ("alert", "alarm", "emergency", "rate_horizon", "rate_window", "min_jump",
-              "common_change", "min_trend_tests", "min_trend_days")
+              "common_change", "min_trend_tests", "min_trend_days", "friction_nm",
+              "backlash_arcmin")
 #: Days between tests when a robot's spec gives no ``schedule_days``: a robot with no test
 #: for longer is overdue (the dashboard's filter).
 DEFAULT_SCHEDULE_DAYS = 30.0

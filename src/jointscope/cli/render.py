@@ -130,6 +130,10 @@ def ingest_line(path: str, outcome) -> None:
         size = a.fault_size
         where += f" (looks like {a.fault_kind}" + (
             f", about {size.value:.3g} {size.unit})" if size is not None else ")")
+    if a is not None and a.size_level in ("S", "H"):
+        limit = a.limits.size_limit(a.fault_size.kind)
+        where += (f"; its size {'reaches' if a.size_level == 'H' else 'rises towards'} the "
+                  f"robot's limit of {limit:.3g} {a.fault_size.unit}")
     again = " (stored before, assessed now)" if outcome.reassessed else ""
     result_line(f"{path}: stored as test {outcome.test} of {outcome.robot}{again}: "
                 f"{lvl}{where}")

@@ -67,6 +67,12 @@ class Limits:
     #: A test whose change is at most this common_change ratio changed every sensor alike:
     #: the fault is at its excited joint (method.md §8; 0 alike, 0.87 unrelated).
     common_change: float = 0.45
+    #: The drive's limits in physical units (its catalogue's): added Coulomb friction at the
+    #: joint output [N·m] and backlash gap [arcmin]. A located fault whose estimated size
+    #: reaches its limit is H whatever its score; one projected to reach it within
+    #: ``rate_horizon`` tests is at least S. None: no limit.
+    friction_nm: float | None = None
+    backlash_arcmin: float | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.alert < self.alarm < self.emergency:
@@ -84,6 +90,14 @@ class Limits:
         if not 0 < self.common_change < 1:
             raise ConfigError("limits.common_change must be in (0, 1), got "
                               f"{self.common_change}")
+        for name in ("friction_nm", "backlash_arcmin"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0):
+                raise ConfigError(f"limits.{name} must be a positive number, got {value}")
+
+    def size_limit(self, kind: str) -> float | None:
+        """The physical limit of a fault kind ("friction" [N·m], "backlash" [arcmin])."""
+        return {"friction": self.friction_nm, "backlash": self.backlash_arcmin}.get(kind)
 
 
 def robot_limits(spec) -> Limits:
@@ -170,6 +184,132 @@ def trend(times: Sequence[float], scores: Sequence[float], limits: Limits,
         to_alarm_range=(_time_to(limits.alarm, current, hi), _time_to(limits.alarm, current, lo)),
         n_tests=int(t.size), span=span,
     )
+
+
+@dataclass(frozen=True)
+class SizeTrend:
+    """Robust trend of a located fault's size over its configuration's tests, and the
+    projection to the robot's limit for that kind (:attr:`Limits.friction_nm`,
+    :attr:`Limits.backlash_arcmin`).
+
+    Attributes
+    ----------
+    kind, joint, unit : str
+        The fault the sizes are of ("friction" in N·m, "backlash" in arcmin).
+    slope, slope_low, slope_high : float
+        Theil–Sen slope [unit per day] and its 90 % interval.
+    n_tests : int
+        Tests with a size of this fault the trend is fitted on.
+    span : float
+        Days they cover.
+    limit : float or None
+        The robot's limit for this kind (None: none given).
+    to_limit : float or None
+        Days from the last test until the size, rising at ``slope``, reaches the limit: 0
+        if it has; None if there is no limit or the size is not rising.
+    to_limit_range : (float or None, float or None)
+        The same from the high and the low end of the slope's interval.
+    """
+
+    kind: str
+    joint: str
+    unit: str
+    slope: float
+    slope_low: float
+    slope_high: float
+    n_tests: int
+    span: float
+    limit: float | None = None
+    to_limit: float | None = None
+    to_limit_range: tuple[float | None, float | None] = (None, None)
+
+    @property
+    def rising(self) -> bool:
+        """The size grows beyond doubt: the slope's whole 90 % interval is above zero."""
+        return self.slope_low > 0
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "joint": self.joint, "unit": self.unit,
+                "slope_per_day": self.slope,
+                "slope_range_per_day": [self.slope_low, self.slope_high],
+                "n_tests": self.n_tests, "span_days": self.span, "limit": self.limit,
+                "to_limit_days": self.to_limit,
+                "to_limit_range_days": list(self.to_limit_range)}
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> SizeTrend:
+        lo, hi = d["slope_range_per_day"]
+        rng = d.get("to_limit_range_days") or [None, None]
+        return cls(d["kind"], d["joint"], d["unit"], float(d["slope_per_day"]), float(lo),
+                   float(hi), int(d["n_tests"]), float(d["span_days"]), d.get("limit"),
+                   d.get("to_limit_days"), (rng[0], rng[1]))
+
+
+class _Size(Protocol):
+    kind: str
+    joint: str
+    value: float
+    unit: str
+
+
+def size_trend(days: Sequence[float], sizes: Sequence[_Size], limits: Limits
+               ) -> SizeTrend | None:
+    """Theil–Sen trend of the sizes of the newest size's fault (same kind and joint) over
+    the last ``limits.rate_window`` of them; ``days`` as for :func:`trend` (the newest 0).
+
+    None with fewer than 3 such sizes or when they span no time. The projection to the
+    limit starts from the newest size, as the score's does.
+    """
+    from scipy.stats import theilslopes
+
+    if not sizes:
+        return None
+    last = sizes[-1]
+    pairs = [(t, s.value) for t, s in zip(days, sizes, strict=True)
+             if s is not None and s.kind == last.kind and s.joint == last.joint
+             and np.isfinite(t) and np.isfinite(s.value)][-limits.rate_window:]
+    if len(pairs) < 3:
+        return None
+    t = np.array([p[0] for p in pairs])
+    v = np.array([p[1] for p in pairs])
+    span = float(t.max() - t.min())
+    if span <= 0 or np.unique(t).size < 2:
+        return None
+    slope, _, lo, hi = theilslopes(v, t, alpha=0.90)
+    limit = limits.size_limit(last.kind)
+
+    def to(s: float) -> float | None:
+        if limit is None:
+            return None
+        days_to = _time_to(limit, float(v[-1]), float(s))
+        return None if not np.isfinite(days_to) else days_to
+
+    return SizeTrend(last.kind, last.joint, last.unit, float(slope), float(lo), float(hi),
+                     int(t.size), span, limit, to(slope), (to(hi), to(lo)))
+
+
+def size_level(size: _Size | None, st: SizeTrend | None, limits: Limits,
+               test_interval: float = 1.0) -> str | None:
+    """The level a located fault's physical size alone calls for: H at or beyond the
+    robot's limit for its kind; S when its trend rises beyond doubt over at least
+    ``limits.min_trend_tests`` tests and projects the limit within ``limits.rate_horizon``
+    test intervals; else O. None without a size or without a limit for its kind."""
+    if size is None:
+        return None
+    limit = limits.size_limit(size.kind)
+    if limit is None:
+        return None
+    if size.value >= limit:
+        return "H"
+    if (st is not None and st.rising and st.n_tests >= limits.min_trend_tests
+            and st.to_limit is not None and st.to_limit <= limits.rate_horizon * test_interval):
+        return "S"
+    return "O"
+
+
+def worse(a: str, b: str | None) -> str:
+    """The more severe of two levels (``b`` None: ``a``)."""
+    return a if b is None or LEVELS.index(a) >= LEVELS.index(b) else b
 
 
 def level(score: float, limits: Limits, tr: Trend | None = None,

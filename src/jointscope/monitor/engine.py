@@ -27,14 +27,23 @@ from datetime import UTC, datetime, timedelta
 
 import numpy as np
 
-from jointscope.monitor.assess import Limits, level, locate, locate_common, trend
+from jointscope.monitor.assess import (
+    Limits,
+    level,
+    locate,
+    locate_common,
+    size_level,
+    size_trend,
+    trend,
+    worse,
+)
 from jointscope.monitor.baseline import (
     Baseline,
     common_change_against,
     relative_indicators,
     score_test,
 )
-from jointscope.monitor.quantify import SizeModel, estimate_size
+from jointscope.monitor.quantify import FaultSize, SizeModel, estimate_size
 from jointscope.monitor.results import Assessment, CommonEvidence, Visit, finite_or_none
 from jointscope.monitor.signatures import SignatureLibrary, change_features
 from jointscope.monitor.stack import TestArrays
@@ -90,10 +99,12 @@ class PartnerTest:
 
 @dataclass(frozen=True)
 class ScorePoint:
-    """An earlier assessed test of the same configuration: when, and its score."""
+    """An earlier assessed test of the same configuration: when, its score, and the size of
+    the fault located in it (None if none was sized)."""
 
     recorded_at: datetime
     score: float
+    fault_size: FaultSize | None = None
 
 
 def visit_partners(recorded_at: datetime, excited_joint: str,
@@ -168,6 +179,10 @@ def assess_test(
         else:
             estimate = estimate_size(visit.diagnosis, features, library, sizes)
             size, size_note = estimate.size, estimate.reason
+    st = None if size is None else size_trend(
+        days, [p.fault_size for p in history] + [size], limits)
+    by_size = size_level(size, st, limits, test_interval=max(interval, 1e-9))
+    lvl = worse(lvl, by_size)
     relative = relative_indicators(arrays.f, arrays.frf, arrays.htf, baseline, dict(test.bands))
     return Assessment(
         test=test.id, robot=test.robot, excited_joint=test.excited_joint,
@@ -181,7 +196,7 @@ def assess_test(
         indicator_score=tuple(float(v) for v in sc.indicators),
         worst_indicator=tuple(sc.worst_indicator), jumps=chain.jumps, trend=tr,
         limits=limits, warnings=tuple(test.warnings), visit=visit, fault_size=size,
-        fault_size_note=size_note,
+        fault_size_note=size_note, size_trend=st, size_level=by_size,
         relative={k: tuple(finite_or_none(v) for v in values)
                   for k, values in relative.items()})
 

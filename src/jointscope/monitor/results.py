@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from jointscope.monitor.assess import LEVEL_TEXT, Limits, Trend
+from jointscope.monitor.assess import LEVEL_TEXT, Limits, SizeTrend, Trend
 from jointscope.monitor.quantify import FaultSize
 from jointscope.monitor.signatures import Diagnosis
 
@@ -181,6 +181,12 @@ class Assessment:
     fault_size_note : str
         Why a fault located by its signature has no size (e.g. outside the calibrated
         range); empty otherwise.
+    size_trend : SizeTrend or None
+        Theil–Sen trend of this fault's size over the configuration's sized tests, with
+        the projection to the robot's limit for its kind.
+    size_level : str or None
+        The level the size alone calls for against the robot's ``[limits]`` in physical
+        units (None: no size, or no limit for its kind); ``level`` is at least this.
     """
 
     test: int
@@ -209,6 +215,8 @@ class Assessment:
     relative: Mapping[str, tuple[float | None, ...]] = field(default_factory=dict)
     fault_size: FaultSize | None = None
     fault_size_note: str = ""
+    size_trend: SizeTrend | None = None
+    size_level: str | None = None
 
     def __post_init__(self) -> None:
         if self.visit is None:  # a test on its own is a visit of one
@@ -295,6 +303,8 @@ class Assessment:
             "to_excite": list(self.to_excite),
             "fault_size": None if self.fault_size is None else self.fault_size.to_dict(),
             "fault_size_note": self.fault_size_note,
+            "size_trend": None if self.size_trend is None else self.size_trend.to_dict(),
+            "size_level": self.size_level,
         }
 
     @classmethod
@@ -320,6 +330,9 @@ class Assessment:
             fault_size=None if not d.get("fault_size") else FaultSize.from_dict(
                 d["fault_size"]),
             fault_size_note=d.get("fault_size_note", ""),
+            size_trend=None if not d.get("size_trend") else SizeTrend.from_dict(
+                d["size_trend"]),
+            size_level=d.get("size_level"),
         )
 
     def plot(self, jumps: bool = True):
