@@ -334,7 +334,9 @@ SampleRateOption = Annotated[
                                "(default: its sidecar, else the --plan's sample_rate).")]
 MappingOption = Annotated[
     Path | None,
-    typer.Option("--mapping", help="ROS 2 MCAP: TOML of channel = {topic, field, ...}.")]
+    typer.Option("--mapping", help="ROS 2 MCAP: a TOML of channel = {topic, field, ...}, or "
+                                   "the preset ros2-joint-states (every joint's position, "
+                                   "velocity and effort from /joint_states; docs/format.md).")]
 
 #: ``--robot ID``: how every command that takes a robot names it. (Not required to Typer,
 #: for the old positional form; :func:`pick_robot` asks for one.)
@@ -408,6 +410,17 @@ def _load_plan(plan_file: Path | None, overrides: list[str] | None):
     return plan.with_overrides(changes) if changes else plan
 
 
+def read_mapping(mapping_file: Path) -> Any:
+    """The MCAP mapping of ``--mapping``: a preset's name (``ros2-joint-states``), unless a
+    file of that name exists, else the channel tables of a TOML file."""
+    from jointscope.config import read_toml
+    from jointscope.io.mcap_ros2 import PRESETS
+
+    if str(mapping_file) in PRESETS and not mapping_file.exists():
+        return str(mapping_file)
+    return read_toml(mapping_file, "mapping")
+
+
 def _read_input(file: Path, sample_rate: float | None, roles: str | None,
                 mapping_file: Path | None, plan=None):
     """Read a recording (or FRFs) in any supported format, with the table/MCAP/UFF options.
@@ -425,9 +438,11 @@ def _read_input(file: Path, sample_rate: float | None, roles: str | None,
     role_list = [r.strip() for r in roles.split(",")] if roles else None
     if fmt == "table":
         if sample_rate is None and plan is not None:
-            from jointscope.io.table import sidecar
+            from jointscope.io.table import layout_of, sidecar
 
-            if (sidecar(file) or {}).get("sample_rate") is None:
+            # A controller log's time column gives its rate (--roles makes it a plain table).
+            if (sidecar(file) or {}).get("sample_rate") is None and (
+                    role_list or layout_of(file) is None):
                 sample_rate = float(plan.sample_rate)
                 note(f"{file.name}: a plain table has no sample rate; using the plan's "
                      f"sample_rate, {sample_rate:g} Hz")
@@ -435,7 +450,6 @@ def _read_input(file: Path, sample_rate: float | None, roles: str | None,
         if role_list:
             options["roles"] = role_list
     elif fmt == "mcap":
-        from jointscope.config import read_toml
 
         if mapping_file is None:
             raise ConfigError("a ROS 2 recording needs --mapping MAPPING.toml (channel = "
@@ -443,7 +457,7 @@ def _read_input(file: Path, sample_rate: float | None, roles: str | None,
         if role_list:
             raise ConfigError("--roles applies to plain tables and UFF time histories only; "
                               "a ROS 2 recording takes each channel's role from --mapping")
-        options["mapping"] = read_toml(mapping_file, "mapping")
+        options["mapping"] = read_mapping(mapping_file)
         options["sample_rate"] = sample_rate
     elif sample_rate is not None:
         raise ConfigError(f"--sample-rate applies to plain tables only (and to ROS 2 "

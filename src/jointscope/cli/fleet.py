@@ -9,7 +9,7 @@ code is 1."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -32,6 +32,7 @@ from jointscope.cli.common import (
     new_app,
     note,
     pick_robot,
+    read_mapping,
 )
 from jointscope.errors import ConfigError, JointscopeError
 
@@ -195,6 +196,8 @@ def ingest(
     channel_map: Annotated[str | None, typer.Option(
         "--channel-map", metavar="CH=SENSOR,...", help="Rename recording channels to the "
         "robot spec's sensors, e.g. acc1=A,acc2=B.")] = None,
+    sample_rate: SampleRateOption = None,
+    mapping_file: MappingOption = None,
     db: DbOption = None,
     json_out: Annotated[bool, _flag("--json", help="Print one JSON object per file, as "
                                                    "it is stored (JSON Lines).")] = False,
@@ -215,6 +218,16 @@ def ingest(
       jointscope ingest week07.h5 --robot twin-1 --db postgresql+psycopg://host/maint
 
       jointscope ingest run.csv --robot cell4 --excited-joint J2 --posture 0 --recorded-at now
+
+    The controller's own signals need no added sensors: a ROS 2 MCAP of JointState
+    messages with --mapping ros2-joint-states (every joint's position, velocity and effort;
+    the robot spec names them enc_<joint>, vel_<joint>, eff_<joint>), a UR RTDE log or the
+    generic joint CSV (recognised by their column names; docs/format.md):
+
+      jointscope ingest test.mcap --mapping ros2-joint-states --robot r1 --excited-joint J3
+      --posture 0 --recorded-at now
+
+      jointscope ingest rtde_log.csv --robot ur5-3 --posture 0 --recorded-at now
     """
     from jointscope.plan import TestPlan
 
@@ -223,6 +236,7 @@ def ingest(
         service.robot(store, robot)
     plan = TestPlan.from_toml(plan_file) if plan_file else None
     sensor_map = _channel_map(channel_map)
+    read_options = _read_options(sample_rate, mapping_file)
     failed = 0
     with _progress(hidden=json_out or len(files) < 2) as progress:
         task = progress.add_task("ingesting", total=len(files))
@@ -231,7 +245,7 @@ def ingest(
                 outcome = service.ingest_file(
                     store, path, plan, robot_id=robot, new_config=new_config,
                     excited_joint=excited_joint, posture=posture, recorded_at=recorded_at,
-                    sensor_map=sensor_map)
+                    sensor_map=sensor_map, read_options=read_options)
             except JointscopeError as exc:
                 failed += 1
                 if json_out:
@@ -246,6 +260,17 @@ def ingest(
             progress.advance(task)
     if failed:
         raise typer.Exit(2)
+
+
+def _read_options(sample_rate: float | None, mapping_file: Path | None) -> dict[str, Any]:
+    """The reader options of ``--sample-rate`` and ``--mapping`` (a preset's name or a TOML
+    file of channel tables)."""
+    options: dict[str, Any] = {}
+    if sample_rate is not None:
+        options["sample_rate"] = sample_rate
+    if mapping_file is not None:
+        options["mapping"] = read_mapping(mapping_file)
+    return options
 
 
 def _channel_map(text: str | None) -> dict[str, str] | None:

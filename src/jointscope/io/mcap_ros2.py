@@ -14,6 +14,13 @@ field of the message that carries it (dotted path, with an index for array field
     }
     read("test.mcap", mapping=mapping, sample_rate=125.0)
 
+A channel of a ``sensor_msgs/JointState`` topic can name its joint instead of an index
+(``"joint": "elbow"``: looked up in each message's ``name`` list). The **preset**
+``"ros2-joint-states"`` maps every joint of the JointState topic at once (see
+:data:`PRESETS`): ``read("test.mcap", mapping="ros2-joint-states")``, or a mapping with
+``preset = "ros2-joint-states"`` (optionally ``joint_states_topic``) and channel tables
+that add to it or override it, e.g. the excitation's topic.
+
 Message time is the header stamp where the message has one (sensor_msgs/Imu, JointState),
 else the log time. Every channel is interpolated linearly onto one uniform time base at
 ``sample_rate`` (default: the median rate of the excitation topic) over the span all
@@ -35,7 +42,7 @@ from jointscope.errors import ConfigError, FormatError, RecordingError
 from jointscope.recording import ROLES, Channel, Recording, brief, positive_finite
 
 _MAGIC = b"\x89MCAP0\r\n"
-_CHANNEL_KEYS = {"topic", "field", "index", "role", "quantity", "unit", "location"}
+_CHANNEL_KEYS = {"topic", "field", "index", "joint", "role", "quantity", "unit", "location"}
 _OPTIONAL = ", ".join(sorted(_CHANNEL_KEYS - {"topic", "field"}))
 
 #: Largest resampled recording (values over all channels, float64): a file whose
@@ -44,6 +51,97 @@ MAX_VALUES = 2**28
 #: Most samples per message of the busiest topic the resampling may produce (a 1 Hz topic
 #: read at 100 Hz is the extreme a real recording needs).
 MAX_UPSAMPLING = 100
+
+
+#: Mapping presets: name → what it maps.
+PRESETS: dict[str, str] = {
+    "ros2-joint-states": (
+        "every joint of the sensor_msgs/JointState topic (joint_states_topic, default "
+        "/joint_states), by the names in its first message: enc_<joint> (position, angle "
+        "[rad]), vel_<joint> (velocity [rad/s]) and eff_<joint> (effort [N*m]) as responses, "
+        "for each of the three arrays the messages fill; the excitation u is std_msgs/Float64 "
+        "'data' on /jointscope/velocity_command unless a channel table of the mapping has "
+        "role = \"excitation\""),
+}
+#: The preset's excitation when the mapping gives none.
+DEFAULT_COMMAND = {"topic": "/jointscope/velocity_command", "field": "data",
+                   "role": "excitation", "quantity": "velocity_command", "unit": "rad/s"}
+_JOINT_FIELDS = (("position", "enc", "angle", "rad"), ("velocity", "vel", "angular_velocity",
+                                                        "rad/s"),
+                 ("effort", "eff", "effort", "N*m"))
+
+
+def _preset_of(mapping: object) -> tuple[str, str, dict] | None:
+    """(preset, JointState topic, the other channel tables) of a preset mapping, or None."""
+    if isinstance(mapping, str):
+        name, topic, rest = mapping, "/joint_states", {}
+    elif isinstance(mapping, Mapping) and "preset" in mapping:
+        rest = {k: v for k, v in mapping.items() if k not in ("preset", "joint_states_topic")}
+        name, topic = mapping["preset"], mapping.get("joint_states_topic", "/joint_states")
+        if not isinstance(topic, str) or not topic:
+            raise ConfigError(f"mapping: joint_states_topic must be a topic name, got "
+                              f"{brief(topic)}")
+    else:
+        return None
+    if name not in PRESETS:
+        if isinstance(mapping, str):
+            raise ConfigError(f"the mapping must be a table of channels or a preset's name "
+                              f"({', '.join(PRESETS)}), got {brief(name)}")
+        raise ConfigError(f"unknown mapping preset {brief(name)}; presets: "
+                          f"{', '.join(PRESETS)} (or give a TOML file of channel tables)")
+    return name, topic, rest
+
+
+def _joint_states(path: Path, topic: str) -> tuple[list[str], list[str]]:
+    """The joint names of a JointState topic's first message, and which of its position,
+    velocity and effort arrays it fills (one value per joint)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    try:
+        with open(path, "rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            for _schema, _channel, _message, decoded in reader.iter_decoded_messages(
+                    topics=[topic]):
+                names = list(getattr(decoded, "name", None) or [])
+                if not names or not all(isinstance(n, str) and n for n in names):
+                    raise FormatError(f"{path.name}: topic {topic} does not name its joints "
+                                      "(a sensor_msgs/JointState with a 'name' list)")
+                if len(set(names)) != len(names):
+                    raise FormatError(f"{path.name}: topic {topic} names a joint twice")
+                filled = [f for f, *_ in _JOINT_FIELDS
+                          if len(getattr(decoded, f, None) or []) == len(names)]
+                return names, filled
+    except FormatError:
+        raise
+    except Exception as exc:  # the mcap reader and decoder raise their own exception types
+        raise FormatError(f"{path} is not a readable MCAP file: {type(exc).__name__}: "
+                          f"{exc}") from None
+    raise FormatError(f"{path.name} has no messages on topic {topic} (the preset's "
+                      "JointState topic; set joint_states_topic)")
+
+
+def expand_preset(path: Path, mapping: object) -> object:
+    """A preset mapping (:data:`PRESETS`) made explicit for the file's joints; any other
+    mapping as it is."""
+    preset = _preset_of(mapping)
+    if preset is None:
+        return mapping
+    _name, topic, rest = preset
+    names, filled = _joint_states(Path(path), topic)
+    out: dict[str, Any] = {}
+    if not any(isinstance(v, Mapping) and v.get("role") == "excitation" for v in rest.values()):
+        out["u"] = dict(DEFAULT_COMMAND)
+    for field_name, prefix, quantity, unit in _JOINT_FIELDS:
+        if field_name in filled:
+            for j in names:
+                out[f"{prefix}_{j}"] = {"topic": topic, "field": field_name, "joint": j,
+                                        "quantity": quantity, "unit": unit, "location": j}
+    if not filled:
+        raise FormatError(f"{path.name}: the JointState messages on {topic} fill none of "
+                          "position, velocity and effort")
+    out.update(rest)
+    return out
 
 
 def is_format(path: Path) -> bool:
@@ -101,6 +199,12 @@ def check_mapping(mapping: object) -> dict[str, dict[str, Any]]:
         if not all(p.isidentifier() and not p.startswith("_") for p in parts):
             raise ConfigError(f"{where}: field must be a dotted path of message fields, e.g. "
                               f"'linear_acceleration.y', got {brief(spec['field'])}")
+        if "joint" in spec:
+            if not isinstance(spec["joint"], str) or not spec["joint"]:
+                raise ConfigError(f"{where}: joint must be a joint name (in the messages' "
+                                  f"'name' list), got {brief(spec['joint'])}")
+            if "index" in spec:
+                raise ConfigError(f"{where}: give index or joint, not both")
         if "index" in spec:
             index = spec["index"]
             if not isinstance(index, int) or isinstance(index, bool) or index < 0:
@@ -112,10 +216,12 @@ def check_mapping(mapping: object) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _field(msg: Any, path: str, index: int | None) -> float:
+def _field(msg: Any, path: str, index: int | None, joint: str | None = None) -> float:
     value = msg
     for part in path.split("."):
         value = getattr(value, part)
+    if joint is not None:
+        index = list(msg.name).index(joint)  # ValueError: not among this message's joints
     if index is not None:
         value = value[index]
     if not isinstance(value, numbers.Real):  # float("1.5") of a string field is not numeric
@@ -159,11 +265,14 @@ def _samples(path: Path, mapping: dict[str, dict[str, Any]]
                 for name, spec in mapping.items():
                     if spec["topic"] == channel.topic:
                         try:
-                            v = _field(decoded, spec["field"], spec.get("index"))
+                            v = _field(decoded, spec["field"], spec.get("index"),
+                                       spec.get("joint"))
                         except (AttributeError, IndexError, KeyError, TypeError, ValueError):
                             raise FormatError(
                                 f"topic {channel.topic}: no numeric field {spec['field']!r}"
-                                + (f"[{spec['index']}]" if "index" in spec else "")) from None
+                                + (f"[{spec['index']}]" if "index" in spec else "")
+                                + (f" of joint {spec['joint']!r}" if "joint" in spec else "")
+                            ) from None
                         if not math.isfinite(v):
                             raise FormatError(
                                 f"{path.name}: channel {name!r} (topic {channel.topic}, field "
@@ -179,9 +288,12 @@ def _samples(path: Path, mapping: dict[str, dict[str, Any]]
     return samples
 
 
-def read(path: Path, *, mapping: Mapping[str, Mapping[str, Any]] | None = None,
+def read(path: Path, *, mapping: Mapping[str, Any] | str | None = None,
          sample_rate: float | None = None) -> Recording:
     """Read the mapped topics of a ROS 2 MCAP file as one Recording.
+
+    ``mapping`` is a table of channels (:func:`check_mapping`), a preset's name
+    (:data:`PRESETS`), or a table with ``preset`` and channel tables that add to it.
 
     Raises
     ------
@@ -198,7 +310,9 @@ def read(path: Path, *, mapping: Mapping[str, Mapping[str, Any]] | None = None,
         raise FormatError("reading MCAP needs mcap and mcap-ros2-support: "
                           "pip install 'jointscope[io]'") from None
     path = Path(path)
-    mapping = check_mapping(mapping)
+    if _preset_of(mapping) is not None and not path.is_file():
+        raise FormatError(f"file not found: {path}")
+    mapping = check_mapping(expand_preset(path, mapping))
     if sample_rate is not None and not positive_finite(sample_rate):
         raise ConfigError(f"sample_rate must be a positive finite number [Hz], got "
                           f"{brief(sample_rate)}")

@@ -25,6 +25,11 @@ or a sidecar file beside it, named after the whole file name plus ``.toml`` or `
 
 Arguments override the sidecar. An optional first line of column names is used as channel
 names. Without roles the first column is the excitation and the others are responses.
+
+A controller log — a UR RTDE log (``timestamp``, ``actual_q_0`` …, ``target_qd_0`` …) or
+the generic joint layout (``command_<joint>``, ``position_<joint>`` …) — is recognised by its
+column names when no roles, names, quantities, units or sidecar channels are given
+(:mod:`jointscope.io.joint_tables`); it needs no sample rate if it has a time column.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from jointscope.errors import ConfigError, FormatError, RecordingError
+from jointscope.io import joint_tables
 from jointscope.recording import ROLES, Channel, Recording, brief, positive_finite
 
 _MAX_SNIFF = 64 * 1024
@@ -229,12 +235,27 @@ def read(
     side = sidecar(path) or {}
     cols = side.get("channels", [])
     sample_rate = sample_rate if sample_rate is not None else side.get("sample_rate")
+    plain = cols or any(x is not None for x in (roles, names, quantities, units))
+    if sample_rate is None and not plain:
+        # A controller log (UR RTDE, the generic joint layout) has its own time column.
+        try:
+            header, data = _load(path)
+        except FormatError:
+            header = None
+        layout = joint_tables.detect(header)
+        if layout is not None:
+            return joint_tables.to_recording(layout, data, path.name,
+                                             metadata=side.get("metadata"))
     if sample_rate is None:
         raise FormatError(
             f"{path.name}: a plain table has no sample rate; give it (--sample-rate) or "
             f"in a sidecar {path.name}.toml"
         )
     header, data = _load(path)
+    layout = None if plain else joint_tables.detect(header)
+    if layout is not None:
+        return joint_tables.to_recording(layout, data, path.name, sample_rate=sample_rate,
+                                         metadata=side.get("metadata"))
     n_cols = data.shape[1]
     if cols and len(cols) != n_cols:
         raise FormatError(f"{path.name} has {n_cols} columns but its sidecar describes "
@@ -289,3 +310,14 @@ def write(recording: Recording, path: Path) -> None:
         raise FormatError(f"the table writer stores Recordings, not {type(recording).__name__}")
     np.savetxt(path, recording.data.T, delimiter=",", header=",".join(recording.names),
                comments="", fmt="%.17g")
+
+
+def layout_of(path: Path) -> str | None:
+    """The controller-log layout of a table ("rtde", "generic"), or None (a plain table, or
+    one that cannot be read: reading it says why)."""
+    try:
+        header, _ = _load(Path(path))
+    except FormatError:
+        return None
+    layout = joint_tables.detect(header)
+    return None if layout is None else layout.name

@@ -333,10 +333,13 @@ def _mapped_channels(result, sensor_map: Mapping[str, str]):
     return out
 
 
-def ingest_file(store: Store, path: str | Path, plan: TestPlan | None = None,
+def ingest_file(store: Store, path: str | Path, plan: TestPlan | None = None, *,
+                read_options: Mapping[str, Any] | None = None,
                 **options: Any) -> IngestOutcome:
     """Read a recording file, analyse it with ``plan``, store and assess it (one
-    transaction); ``options`` as for :func:`ingest_result`."""
+    transaction); ``read_options`` go to the reader (:func:`jointscope.io.read`: e.g. an
+    MCAP file's ``mapping``, a table's ``sample_rate``), ``options`` as for
+    :func:`ingest_result`."""
     from jointscope import io
     from jointscope.analysis import analyze
 
@@ -345,7 +348,7 @@ def ingest_file(store: Store, path: str | Path, plan: TestPlan | None = None,
         data = path.read_bytes()
     except OSError as exc:
         raise StoreError(f"cannot read {path}: {exc.strerror}") from None
-    recording = io.read(path)
+    recording = io.read(path, **dict(read_options or {}))
     return ingest_result(store, analyze(recording, plan), data, **options)
 
 
