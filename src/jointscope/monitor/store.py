@@ -564,16 +564,13 @@ class Repository:
             select(SensorRow).where(SensorRow.robot_id == test.robot))}
         kept = self.s.get(RecordingRow, sha)
         if kept is None:
-            try:
-                # In a savepoint: another robot's test of the same file may be storing it
-                # at this moment; then theirs is the row, and this test refers to it.
-                with self.s.begin_nested():
-                    self.s.add(RecordingRow(
-                        sha256=sha, size=len(test.recording),
-                        data=test.recording if test.recording_in_database else b""))
-            except IntegrityError:
-                kept = self.s.get(RecordingRow, sha)
-        if kept is not None and test.recording_in_database and not kept.data:
+            # Another robot's test of the same file may be storing it at this moment: then
+            # theirs is the row (the insert waits for it and does nothing), and this test
+            # refers to it. (A savepoint instead broke SQLite's error on a full disk.)
+            self.s.execute(_insert_if_absent(self.s, RecordingRow, "sha256", {
+                "sha256": sha, "size": len(test.recording),
+                "data": test.recording if test.recording_in_database else b""}))
+        elif test.recording_in_database and not kept.data:
             kept.data = test.recording  # first stored by the service, now wanted here too
         row = TestRow(robot_id=test.robot, recorded_at=aware(test.recorded_at).astimezone(UTC),
                       ingested_at=datetime.now(UTC), excited_joint=test.excited_joint,
@@ -1004,6 +1001,15 @@ def _baseline_from(data: bytes) -> Baseline:
                     log_ratio_mean=frozen("log_ratio_mean"),
                     log_ratio_std=frozen("log_ratio_std"), weight=frozen("weight"),
                     n_tests=int(z["n_tests"]))
+
+
+def _insert_if_absent(session: Session, row: type, key: str, values: Mapping[str, Any]):
+    """``INSERT … ON CONFLICT (key) DO NOTHING`` in the session's dialect."""
+    if session.get_bind().dialect.name == "postgresql":
+        from sqlalchemy.dialects.postgresql import insert as dialect_insert
+    else:
+        from sqlalchemy.dialects.sqlite import insert as dialect_insert
+    return dialect_insert(row).values(**values).on_conflict_do_nothing(index_elements=[key])
 
 
 def _fault_size(detail: str) -> FaultSize | None:
