@@ -384,6 +384,52 @@ def locate(
     return Location(joint=best, jumps=jumps, confidence=jumps[best] / positive)
 
 
+def locate_joint_side(joint_order: Sequence[str],
+                      tests: Sequence[Mapping[str, float]], limits: Limits) -> Location:
+    """Locate a fault from the controller's own signals (joint-side sensors; method.md §10).
+
+    A fault in a joint's drive changes that joint's own signals — its encoder, velocity and
+    effort — most: when its joint is held, how it yields to the excited joint's coupling
+    (friction holds it, a gap lets it go), and when it is excited, its own effort. So per
+    test each joint's score is the largest change score of its own signals, and its margin
+    the amount by which it exceeds every other joint's. The joint with the largest margin
+    over the visit's tests is named if that margin is at least ``limits.min_jump``.
+
+    Parameters
+    ----------
+    joint_order : sequence of str
+    tests : sequence of mapping of joint to score
+        Per test of the visit, per joint with joint-side sensors, the largest change score
+        of its signals (NaN entries count as 0).
+    limits : Limits
+
+    Returns
+    -------
+    Location
+        ``jumps``: per joint its largest margin; confidence: the named joint's margin over
+        its own score, in [0, 1].
+    """
+    margins: dict[str, float] = {}
+    own: dict[str, float] = {}
+    for scores in tests:
+        clean = {j: float(v) if np.isfinite(v) else 0.0 for j, v in scores.items()}
+        for j, v in clean.items():
+            others = [w for k, w in clean.items() if k != j]
+            if not others:
+                continue
+            m = v - max(others)
+            if j not in margins or m > margins[j]:
+                margins[j], own[j] = m, v
+    jumps = {j: margins[j] for j in joint_order if j in margins}
+    if not jumps:
+        return Location(joint=None, jumps={}, confidence=0.0)
+    best = max(jumps, key=jumps.get)
+    if jumps[best] < limits.min_jump:
+        return Location(joint=None, jumps=jumps, confidence=0.0)
+    return Location(joint=best, jumps=jumps,
+                    confidence=float(min(1.0, jumps[best] / max(own[best], 1e-12))))
+
+
 @dataclass(frozen=True)
 class CommonLocation:
     """What the visit's tests say by the common factor."""

@@ -307,8 +307,8 @@ def common_change(log_change: np.ndarray, weight: np.ndarray | None = None) -> n
 
 
 def common_change_against(baseline: Baseline, f: np.ndarray, frf: np.ndarray,
-                          coherence: np.ndarray, band: tuple[float, float] | None = None
-                          ) -> float:
+                          coherence: np.ndarray, band: tuple[float, float] | None = None,
+                          rows: Sequence[int] | None = None) -> float:
     """:func:`common_change` of a test's ln|G| against its baseline's mean.
 
     Lines are weighted by coherence over the baseline's line variance (the least-squares
@@ -323,6 +323,8 @@ def common_change_against(baseline: Baseline, f: np.ndarray, frf: np.ndarray,
         Default 1 Hz to 72 % of the highest line: below 1 Hz a sweep hardly excites the
         structure, and near the top the anti-alias filter and aliasing rule (thesis §4.5.1;
         45 Hz for the thesis's plan).
+    rows : sequence of int, optional
+        The sensors (rows of ``frf``, in the baseline's order) to compare; default all.
     """
     f = np.asarray(f, dtype=float)
     low, high = band if band is not None else (1.0, 0.72 * float(f[-1]))
@@ -330,4 +332,6 @@ def common_change_against(baseline: Baseline, f: np.ndarray, frf: np.ndarray,
     dev = (_log_abs(frf) - baseline.log_mag_mean)[:, lines]
     weight = (np.minimum(baseline.weight, np.asarray(coherence))
               / baseline.log_mag_std ** 2)[:, lines]
+    if rows is not None:
+        dev, weight = dev[list(rows)], weight[list(rows)]
     return float(common_change(dev, weight))

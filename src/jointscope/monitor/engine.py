@@ -16,7 +16,9 @@ The decision, in order:
    evidence, and — with a library for the robot model — the signature diagnosis;
 3. the trend of the configuration's scores (Theil–Sen) and the condition level;
 4. the joint: by the signature library where there is one, else by the common factor, else
-   by the chain rule (``assess`` module docstring).
+   by the chain rule (``assess`` module docstring) — over the link sensors only: the
+   controller's own signals (joint-side sensors) enter the scores, the common factor and
+   the library, but have no place along the structure for the chain rule (method.md §10).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from jointscope.monitor.assess import (
     level,
     locate,
     locate_common,
+    locate_joint_side,
     size_level,
     size_trend,
     trend,
@@ -166,12 +169,21 @@ def assess_test(
     score = sc.overall
     worst = int(np.nanargmax(np.where(np.isfinite(sc.frf), sc.frf, -np.inf)))
     links = [spec.sensor(n).link for n in baseline.sensors]
-    chain = locate(spec.joint_names, links, sc.htf, limits)
-    visit, features = _visit(test, arrays, baseline, score, partners, library)
+    # The chain rule and the common factor read how a change spreads along the structure:
+    # link sensors only. The controller's signals (joint-side sensors) see each drive
+    # through its control loop; they have a rule of their own (method.md §10).
+    on_links, at_joints = _sides(spec, baseline.sensors)
+    chain = locate(spec.joint_names, [links[i] for i in on_links],
+                   np.asarray(sc.htf)[on_links], limits)
+    visit, features, joint_scores = _visit(test, arrays, baseline, score, sc.frf, partners,
+                                           library, spec)
+    joint_side = (locate_joint_side(spec.joint_names, joint_scores, limits)
+                  if len(at_joints) > 1 else None)
     days, tr = _trend(test.recorded_at, history, score, limits)
     interval = float(np.median(np.diff(days))) if len(days) > 1 else 1.0
     lvl = level(score, limits, tr, test_interval=max(interval, 1e-9))
-    visit, located, confidence = _locate(visit, chain, spec, limits, len(links))
+    visit, located, confidence = _locate(visit, chain, spec, limits, len(on_links),
+                                         joint_side)
     size, size_note = None, ""
     if located is not None and visit.located_by == "signature" and library is not None:
         if sizes is None:
@@ -210,50 +222,88 @@ def _trend(recorded_at: datetime, history: Sequence[ScorePoint], score: float,
                        min_span=limits.min_trend_days)
 
 
+def _sides(spec: RobotSpec, sensors: Sequence[str]) -> tuple[list[int], dict[str, list[int]]]:
+    """Of ``sensors``: the positions of the link sensors, and per joint those of its
+    joint-side sensors (the controller's signals)."""
+    on_links: list[int] = []
+    at_joints: dict[str, list[int]] = {}
+    for i, name in enumerate(sensors):
+        s = spec.sensor(name)
+        if s.joint_side:
+            at_joints.setdefault(s.joint, []).append(i)
+        else:
+            on_links.append(i)
+    return on_links, at_joints
+
+
+def _joint_scores(frf_scores, at_joints: Mapping[str, list[int]]) -> dict[str, float]:
+    """Per joint, the largest change score of its own signals."""
+    v = np.asarray(frf_scores, dtype=float)
+    return {j: float(np.nanmax(np.where(np.isfinite(v[rows]), v[rows], -np.inf)))
+            for j, rows in at_joints.items()}
+
+
 def _visit(test: EngineTest, arrays: TestArrays, baseline: Baseline, score: float,
-           partners: Sequence[PartnerTest], library: SignatureLibrary | None):
-    """The visit's tests, score, common-factor evidence and signature diagnosis; and its
-    change features per excitation (empty without a usable library)."""
+           frf_scores, partners: Sequence[PartnerTest], library: SignatureLibrary | None,
+           spec: RobotSpec):
+    """The visit's tests, score, common-factor evidence and signature diagnosis; its
+    change features per excitation (empty without a usable library); and per test, per
+    joint with joint-side sensors, the largest change score of its signals."""
     usable = library is not None and tuple(baseline.sensors) == library.sensors
     features = {}
     if usable:
         features[test.excited_joint] = change_features(arrays.f, arrays.frf, arrays.coherence,
                                                        baseline, library.edges)
     tests, scores, excited = [test.id], [score], [test.excited_joint]
-    common = {test.excited_joint: _evidence(baseline, arrays, score)}
+    on_links, at_joints = _sides(spec, baseline.sensors)
+    common = {test.excited_joint: _evidence(baseline, arrays, score, on_links)}
+    joint_scores = [_joint_scores(frf_scores, at_joints)] if at_joints else []
     for p in partners:
         if p.excited_joint in common:
             continue
         o = p.arrays.select(p.baseline.sensors)
-        o_score = score_test(p.baseline, o.indicators, o.frf, o.htf, o.coherence).overall
+        o_sc = score_test(p.baseline, o.indicators, o.frf, o.htf, o.coherence)
+        o_score = o_sc.overall
         tests.append(p.id)
         excited.append(p.excited_joint)
         scores.append(o_score)
-        common[p.excited_joint] = _evidence(p.baseline, o, o_score)
+        o_links, o_joints = _sides(spec, p.baseline.sensors)
+        common[p.excited_joint] = _evidence(p.baseline, o, o_score, o_links)
+        if o_joints:
+            joint_scores.append(_joint_scores(o_sc.frf, o_joints))
         if usable and tuple(p.baseline.sensors) == library.sensors:
             features[p.excited_joint] = change_features(o.f, o.frf, o.coherence, p.baseline,
                                                         library.edges)
     diagnosis = None
     if usable and any(e in features for e in library.excitations):
         diagnosis = library.classify(features)
-    return Visit(tests=tuple(tests), score=float(np.nanmax(scores)), common=common,
-                 excited=tuple(excited),
-                 diagnosis=diagnosis, located_by="signature" if diagnosis else "chain"), features
+    return (Visit(tests=tuple(tests), score=float(np.nanmax(scores)), common=common,
+                  excited=tuple(excited),
+                  diagnosis=diagnosis, located_by="signature" if diagnosis else "chain"),
+            features, joint_scores)
 
 
-def _evidence(baseline: Baseline, arrays: TestArrays, score: float) -> CommonEvidence:
-    ratio = common_change_against(baseline, arrays.f, arrays.frf, arrays.coherence)
+def _evidence(baseline: Baseline, arrays: TestArrays, score: float,
+              on_links: Sequence[int]) -> CommonEvidence:
+    """The common-factor evidence of a test over its link sensors (none with fewer than
+    two: one sensor's change is always "alike")."""
+    if len(on_links) < 2:
+        return CommonEvidence(ratio=None, score=finite_or_none(score))
+    rows = None if len(on_links) == len(baseline.sensors) else on_links
+    ratio = common_change_against(baseline, arrays.f, arrays.frf, arrays.coherence, rows=rows)
     return CommonEvidence(ratio=finite_or_none(ratio), score=finite_or_none(score))
 
 
 def _locate(visit: Visit, chain, spec: RobotSpec, limits: Limits,
-            n_sensors: int) -> tuple[Visit, str | None, float]:
+            n_sensors: int, joint_side=None) -> tuple[Visit, str | None, float]:
     """The located joint and its confidence, and the visit saying how it was found.
 
     A joint is named only for a visit that alerts (its score at least the alert limit):
     below it the evidence is noise. The signature library decides where it recognises the
-    change; where it does not, or without a library, the common factor (method.md §8);
-    where the visit's tests cannot decide that, the chain rule.
+    change; where it does not, or without a library, the common factor over the link
+    sensors (``n_sensors`` of them; method.md §8); where the visit's tests cannot decide
+    that, the rule of the controller's signals (``joint_side``, method.md §10) if the robot
+    has them, else the chain rule.
     """
     alerts = visit.score >= limits.alert
     d = visit.diagnosis
@@ -269,6 +319,9 @@ def _locate(visit: Visit, chain, spec: RobotSpec, limits: Limits,
         # a change that looks like none of the joint faults (payload, tooling, structure).
         # It alerts, but names no joint.
         return replace(visit, located_by="signature"), None, 0.0
+    if joint_side is not None and joint_side.joint is not None and alerts:
+        return replace(visit, located_by="joint signals"), joint_side.joint, \
+            joint_side.confidence
     # The visit's tests cannot decide: the chain rule on the H/G scores, unless it names a
     # joint whose own test cleared it.
     visit = replace(visit, located_by="chain")

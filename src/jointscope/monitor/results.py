@@ -20,7 +20,7 @@ from jointscope.monitor.quantify import FaultSize
 from jointscope.monitor.signatures import Diagnosis
 
 #: How a joint was (or would be) located.
-LOCATION_METHODS = ("signature", "common factor", "chain")
+LOCATION_METHODS = ("signature", "common factor", "joint signals", "chain")
 
 
 def finite_or_none(v: float | None) -> float | None:

@@ -85,6 +85,10 @@ class Suite:
     #: Register the robots under a model without fault signatures: the engine then locates
     #: by the common factor (and the chain rule), and names no kind.
     model_free: bool = False
+    #: The robots' response sensors: the accelerometers A–D, the controller's own signals
+    #: (encoders, joint velocities, motor efforts at both joints), or both
+    #: (:data:`jointscope.sim.twin.RESPONSE_SETS`).
+    response_set: str = "accelerometers"
 
     @classmethod
     def reduced(cls) -> Suite:
@@ -108,7 +112,9 @@ class Suite:
 
     @property
     def sensors(self) -> list[str]:
-        return list(SENSORS)
+        if self.response_set == "accelerometers":
+            return list(SENSORS)
+        return [x.name for x in self.robot_spec(0).sensors_in_chain_order()]
 
     @property
     def faults(self) -> tuple[str, ...]:
@@ -123,7 +129,8 @@ class Suite:
     def robot_spec(self, index: int, model: str | None = None):
         from jointscope.sim.twin import twin_robot_spec
 
-        return twin_robot_spec(robot_id(index), model=model or self.model)
+        return twin_robot_spec(robot_id(index), model=model or self.model,
+                               sensors=self.response_set)
 
     def plan(self, joint: str) -> None:
         """The plan of a test: the scenario's (the thesis's), None here."""
@@ -194,7 +201,8 @@ def scenario(suite: Suite, case: Case, params: ArmParams) -> Scenario:
                  nuisance=Nuisance(parameter_scatter=suite.test_scatter,
                                    sensor_noise=suite.sensor_noise,
                                    amplitude_jitter=suite.amplitude_jitter))
-    s = s.with_overrides({"test.excited": case.excited, "test.posture": suite.posture})
+    s = s.with_overrides({"test.excited": case.excited, "test.posture": suite.posture,
+                          "test.sensors": suite.response_set})
     if case.role == "change":
         path, factor = NONFAULT_CHANGES[case.fault]
         value = params

@@ -223,7 +223,8 @@ class ThesisMethod:
     @classmethod
     def of(cls, suite) -> ThesisMethod:
         if suite.model == TWIN_MODEL or not hasattr(suite, "robot"):
-            return cls("shoulder", ("A", "C"))
+            # The thesis's sensors A and C; none on a sensorless fleet (no thesis figures).
+            return cls("shoulder", ("A", "C") if "A" in suite.sensors else ())
         spec = suite.robot.spec
         joints = spec.joint_names
         return cls(suite.excitations[0], tuple(s.name for s in spec.sensors_in_chain_order()),
