@@ -86,7 +86,7 @@ def main() -> None:
 
         suite = dataclasses.replace(Suite(), n_holdout=0, changes=())
         path = Path(tempfile.gettempdir()) / "jointscope-bench" / "twin-2link-kind.npz"
-        keep_tests(list(fleet_tests(suite)), path)
+        keep_tests(list(fleet_tests(suite, workers=1)), path)
         results["twin-2link"] = evaluate(path)
     for p in args.kept:
         results[Path(p).stem] = evaluate(p)
