@@ -205,7 +205,9 @@ def _table_with(folder: Path, w: World, side: str, text: str) -> Path:
 
 # -- readers --------------------------------------------------------------------------------
 
-CUTS = (0.0, 0.01, 0.1, 0.5, 0.9, 0.999)
+#: Where files are cut. Not at one half: a recording's UFF datasets are of equal size, so
+#: half of an even number of them is a whole, valid, shorter file.
+CUTS = (0.0, 0.01, 0.1, 0.47, 0.9, 0.999)
 #: Where to invert 64 bytes: inside data the reader needs (an MCAP file also holds indexes
 #: a reader can do without: damage there is no damage).
 FLIPS = {"h5": (0.3, 0.5), "uff": (0.2, 0.5), "mcap": (0.05, 0.5)}

@@ -20,18 +20,12 @@ from tests.badinput.runner import assert_one_error, run, script
 CASES = corpus()
 
 #: Defects the corpus found in files these tests may not change: expected to fail (strict:
-#: once fixed, the case passes and the mark must go).
-KNOWN_DEFECTS = {
-    **{f"reader/uff/truncated-{c}": "io.uff reads a truncated UFF file without complaint, "
-       "dropping the record that was cut (its channel is silently lost)"
-       for c in ("0.5", "0.9", "0.999")},
-    "reader/mcap/flipped-0.5": "io.mcap_ros2 reads chunks without checking their CRCs "
-                               "(make_reader's validate_crcs is off): damaged bytes become "
-                               "wrong samples (here NaN/1e292, and a RuntimeWarning)",
-}
+#: once fixed, the case passes and the mark must go). None left since 2026-12-15 (a UFF
+#: file cut inside a dataset and a damaged MCAP chunk are now errors).
+KNOWN_DEFECTS: dict[str, str] = {}
 
 #: Run as a real subprocess too: one of each kind.
-SUBPROCESS = {"plan/syntax/analyze", "reader/h5/truncated-0.5", "reader/mcap/garbage",
+SUBPROCESS = {"plan/syntax/analyze", "reader/h5/truncated-0.47", "reader/mcap/garbage",
               "--db/refused-port/status", "directory/ingest", "unreadable/analyze",
               "usage/unknown-option", "command/ingest-duplicate"}
 

@@ -100,7 +100,8 @@ def _joint_states(path: Path, topic: str) -> tuple[list[str], list[str]]:
 
     try:
         with open(path, "rb") as fh:
-            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            reader = make_reader(fh, validate_crcs=True,
+                                 decoder_factories=[DecoderFactory()])
             for _schema, _channel, _message, decoded in reader.iter_decoded_messages(
                     topics=[topic]):
                 names = list(getattr(decoded, "name", None) or [])
@@ -251,7 +252,8 @@ def _samples(path: Path, mapping: dict[str, dict[str, Any]]
     samples: dict[str, tuple[list[float], list[float]]] = {n: ([], []) for n in mapping}
     try:
         with open(path, "rb") as fh:
-            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            reader = make_reader(fh, validate_crcs=True,
+                                 decoder_factories=[DecoderFactory()])
             summary = reader.get_summary()
             if summary is not None:
                 present = {c.topic for c in summary.channels.values()}

@@ -12,6 +12,7 @@ ASCII (58) and binary (58b) are read; written as ASCII (default) or binary.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -48,6 +49,16 @@ def is_format(path: Path) -> bool:
     return len(lines) >= 2 and lines[0] == b"-1" and lines[1].split()[0] in (b"58", b"58b")
 
 
+#: A dataset's opening: its "-1" delimiter line, then the dataset number 58 (or 58b).
+_DATASET_START = re.compile(rb"(?m)^[ \t]*-1[ \t]*\r?\n[ \t]*58b?(?![0-9])")
+
+
+def _datasets_declared(path: Path) -> int:
+    """How many datasets the file opens (pyuff reads a file cut inside its last dataset
+    without complaint and drops that dataset: the count tells)."""
+    return len(_DATASET_START.findall(path.read_bytes()))
+
+
 def _records(path: Path) -> list[dict[str, Any]]:
     pyuff = _pyuff()
     try:
@@ -64,6 +75,10 @@ def _records(path: Path) -> list[dict[str, Any]]:
     except Exception as exc:  # pyuff raises bare exceptions on malformed files
         raise FormatError(f"{path} is not a readable UFF file: {exc}") from None
     sets = sets if isinstance(sets, list) else [sets]
+    declared = _datasets_declared(path)
+    if declared > len(sets):
+        raise FormatError(f"{path}: {declared} datasets begin in the file but only "
+                          f"{len(sets)} are whole: it was cut short in transfer or writing")
     for i, rec in enumerate(sets):
         # pyuff returns what it could parse; make sure each record has real content.
         if not (isinstance(rec, dict) and "x" in rec and "data" in rec):
