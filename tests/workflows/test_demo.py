@@ -67,3 +67,17 @@ def test_model_free_demo_locates_by_the_common_factor(tmp_path):
     assert all(r["located_joint"] == "elbow" and r["located_by"] == "common factor"
                for r in alerting)
     assert all(r["fault_kind"] is None for r in rows)
+
+
+def test_sensorless_demo_locates_by_the_joint_signals(tmp_path):
+    """No accelerometers: the controller's encoders, velocities and efforts alone. Growing
+    elbow friction climbs the levels and is put at the elbow by its own signals in every
+    alerting week; no kind (the twin's library is for accelerometers)."""
+    rows = run_demo(tmp_path, weeks=5, fault="elbow_friction", sensorless=True)
+    levels = [r["level"] for r in rows]
+    assert all(rank(a) <= rank(b) for a, b in itertools.pairwise(levels)), levels
+    alerting = [r for r in rows if r["level"] != "O"]
+    assert len(alerting) >= 3 and rank(levels[-1]) >= rank("H"), levels
+    assert all(r["located_joint"] == "elbow" and r["located_by"] == "joint signals"
+               for r in alerting)
+    assert all(r["fault_kind"] is None for r in rows)

@@ -276,10 +276,13 @@ DEMO_FIELDS = ("week", "fault", "fault_level", "level", "score", "located_joint"
                "fault_kind", "fault_size", "confidence", "to_alarm_days", "tests")
 
 
-def demo_table(fault: str, model_free: bool) -> Table:
+def demo_table(fault: str, model_free: bool, *, sensorless: bool = False) -> Table:
     """The empty table of the demo's weeks; :func:`add_demo_row` fills it as they come."""
     unit = "arcmin of gap" if fault == "elbow_backlash" else "N·m of added friction"
     how = "; no fault signatures: located by the common factor" if model_free else ""
+    if sensorless:
+        how = ("; sensorless: the controller's encoders, velocities and motor efforts, "
+               "located by the joint whose own signals changed")
     table = Table(title=f"twin-1: {fault.replace('_', ' ')} growing weekly "
                         f"(baseline: 5 healthy visits{how}); the fault and its estimate "
                         f"(≈) in {unit}", title_justify="left")

@@ -48,6 +48,11 @@ def demo(
         "--model-free", help="Register the twin as a robot model without fault signatures: "
         "the joint then comes from the test that changed every sensor alike, and no kind is "
         "named (what any other robot gets).")] = False,
+    sensorless: Annotated[bool, _flag(
+        "--sensorless", help="No accelerometers: the robot's sensors are its controller's "
+        "own signals (each joint's encoder, velocity and motor current or torque), as a "
+        "robot without added hardware records them; the joint then comes from the joint "
+        "whose own signals changed, and no kind is named.")] = False,
     serve: Annotated[bool, _flag(
         "--serve", help="Instead: start a local fleet service (SQLite in --out, in-process "
         "worker), upload a fleet of four twin robots with different faults through its API, "
@@ -77,6 +82,8 @@ def demo(
 
       jointscope demo --model-free -o model-free-demo
 
+      jointscope demo --sensorless -o sensorless-demo   (encoders and motor currents only)
+
       jointscope demo --serve   (the fleet in the browser's dashboard)
     """
     if serve:
@@ -93,19 +100,21 @@ def demo(
         if fault not in GROWTH:
             raise ConfigError(f"--fault must be one of {', '.join(GROWTH)}, got {fault!r}")
         if json_out:
-            rows = run_demo(out_dir, weeks=weeks, fault=fault, model_free=model_free)
+            rows = run_demo(out_dir, weeks=weeks, fault=fault, model_free=model_free,
+                            sensorless=sensorless)
             report = _demo_report(out_dir) if with_report else None
             render.demo_json([r.to_dict() for r in rows], str(out_dir / "jointscope.db"),
                              None if report is None else str(report))
             return
-        table = render.demo_table(fault, model_free)
+        table = render.demo_table(fault, model_free, sensorless=sensorless)
         if ui.quiet:
-            for row in run_demo(out_dir, weeks=weeks, fault=fault, model_free=model_free):
+            for row in run_demo(out_dir, weeks=weeks, fault=fault, model_free=model_free,
+                                sensorless=sensorless):
                 render.add_demo_row(table, row.to_dict())
             ui.out.print(table)
         else:
             _run_demo_live(table, spinner, out_dir, weeks=weeks, fault=fault,
-                           model_free=model_free)
+                           model_free=model_free, sensorless=sensorless)
     finally:
         spinner.stop()
     report = _demo_report(out_dir, progress=not ui.quiet) if with_report else None

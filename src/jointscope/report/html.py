@@ -171,6 +171,8 @@ def _trend_figure(render: _Figures, history: Sequence[Assessment], title: str) -
 def _chain_figure(render: _Figures, a: Assessment) -> dict:
     how = {"signature": "located from the visit's change signature",
            "common factor": "located as the joint whose own test changed every sensor alike",
+           "joint signals": "located as the joint whose own controller signals (encoder, "
+                            "velocity, effort) changed most",
            "chain": "located by the chain rule (most distal significant H/G rise)",
            }[a.location_method]
     ringed = (f"the joint {how} is ringed" if a.located_joint is not None
@@ -209,8 +211,10 @@ def test_report(store: Store, test_id: int) -> str:
         bands = plan.resolved_bands(float(spectra.f[-1]))
         base = [service.spectra(store, t, name).frf for t in baseline_ids]
         base = [b for b in base if b.shape == spectra.frf.shape]
-        sensors.append({"name": name, "location": f"link {spec.sensor(name).link}, "
-                                                  f"{spec.sensor(name).position:g} m",
+        where = spec.sensor(name)
+        location = (f"joint {where.joint} ({where.kind})" if where.joint_side
+                    else f"link {where.link}, {where.position:g} m")
+        sensors.append({"name": name, "location": location,
                         "figures": _sensor_figures(render, name, spectra, per_sensor[name],
                                                    bands, baseline=base)})
     trend_fig = None

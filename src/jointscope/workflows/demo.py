@@ -28,6 +28,10 @@ BASELINE_VISITS = 5
 
 #: Weekly growth of each fault in the demo [N·m or rad].
 GROWTH = {"shoulder_friction": 0.15, "elbow_friction": 0.065, "elbow_backlash": 1e-4}
+#: The same with the controller's signals (``sensorless``): they see friction at about a
+#: fifth of the size the accelerometers need, backlash no better (validation.md), so
+#: friction grows 5 × slower for the levels still to climb week by week.
+SENSORLESS_GROWTH = {k: v if k == "elbow_backlash" else v / 5 for k, v in GROWTH.items()}
 
 
 @dataclass(frozen=True)
@@ -74,24 +78,32 @@ def run_demo(out_dir: Path, weeks: int = 12, fault: str = "elbow_friction",
              growth: float | None = None,
              on_week: Callable[[DemoWeek], None] | None = None,
              model_free: bool = False,
-             on_baseline: Callable[[int, int], None] | None = None) -> list[DemoWeek]:
+             on_baseline: Callable[[int, int], None] | None = None,
+             sensorless: bool = False) -> list[DemoWeek]:
     """Five healthy baseline visits, then a visit a week while ``fault`` grows by ``growth``
     per week. A visit is two tests an hour apart, shoulder-excited then elbow-excited; both
     are ingested and assessed, and the second assessment combines the visit. Returns one
     row per week. ``model_free`` registers the twin under a robot model without fault
     signatures, so the joint comes from the common factor (method.md §8) and no kind is
-    named. ``on_baseline(done, total)`` reports the baseline tests as they are stored."""
-    growth = GROWTH[fault] if growth is None else growth
+    named. ``on_baseline(done, total)`` reports the baseline tests as they are stored.
+    ``sensorless``: no accelerometers — the robot spec's sensors and the recordings'
+    responses are the controller's own signals (each joint's encoder, velocity and motor
+    effort; method.md §10), so the joint comes from its own signals and no kind is named
+    (the twin's signature library is for accelerometers)."""
+    if growth is None:
+        growth = (SENSORLESS_GROWTH if sensorless else GROWTH)[fault]
     out_dir.mkdir(parents=True, exist_ok=True)
     db = out_dir / "jointscope.db"
     for suffix in ("", "-wal", "-shm"):
         Path(f"{db}{suffix}").unlink(missing_ok=True)  # a fresh run each time
     store = service.open_store(f"sqlite:///{db}")
     store.upgrade()
+    sensors = "controller" if sensorless else "accelerometers"
     service.add_robot(store, twin_robot_spec(ROBOT_ID, UNMODELLED if model_free
-                                             else TWIN_MODEL))
+                                             else TWIN_MODEL, sensors=sensors))
     base = Scenario(name="demo", seed=1000).with_overrides(
-        {"nuisance.parameter_scatter": 0.01, "nuisance.amplitude_jitter": 0.01})
+        {"nuisance.parameter_scatter": 0.01, "nuisance.amplitude_jitter": 0.01,
+         "test.sensors": sensors})
     tmp = out_dir / "recordings"
     tmp.mkdir(exist_ok=True)
 
