@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal as sp_signal
 
-from jointscope.errors import ConfigError
+from jointscope.errors import ConfigError, SignalError
 from jointscope.plan import FrfSettings, SweepSettings, TestPlan
 from jointscope.signal import first_excited_line, sweep, sweep_check
 from jointscope.signal._spectra import block_layout, cross_spectra
@@ -484,7 +484,7 @@ def design(test: LinearTest, *, n_samples: int = 4250, duration: float = 30.0,
         noverlap = FrfSettings(nperseg=nperseg).noverlap
         try:
             layout = block_layout(n_samples, nperseg, noverlap, None, base.frf.discard)
-        except Exception:  # the record is too short for this block
+        except SignalError:  # the record is too short for this block
             continue
         lowest = first_excited_line(fs, nperseg, f_low=0.0, f_high=f_high, duration=duration,
                                     mode=mode)
