@@ -224,6 +224,10 @@ def bench_detection(
     model_free: Annotated[bool, _flag(
         "--model-free", help="Register the robots under a model without fault signatures: "
         "localisation by the common factor and the chain rule, no kind.")] = False,
+    sensors: Annotated[str, typer.Option(
+        "--sensors", help="The two-link twin's response sensors: accelerometers (A-D), "
+        "controller (each joint's encoder, velocity and motor effort: no added hardware) or "
+        "both.", metavar="SET")] = "accelerometers",
     json_out: JsonOption = False,
 ) -> None:
     """Detection quality: a fleet of twin robots with friction and backlash at three
@@ -246,14 +250,24 @@ def bench_detection(
       jointscope bench detection --model-free --excited shoulder
 
       jointscope bench detection --model ur5 -j 2 -o ur5-detection.json
+
+      jointscope bench detection --sensors controller -j 1   (sensorless: the controller's
+      signals alone)
     """
     import dataclasses
     import json
     import time
 
+    from jointscope.sim.twin import RESPONSE_SETS
     from jointscope.workflows.detection import Suite, metrics, run
 
+    if sensors not in RESPONSE_SETS:
+        raise ConfigError(f"--sensors must be one of {', '.join(RESPONSE_SETS)}, got "
+                          f"{sensors!r}")
     if spec is not None or model not in ("twin-2link", "twin"):
+        if sensors != "accelerometers":
+            raise ConfigError("--sensors controller or both is for the two-link twin so far; "
+                              "the serial models' fleets have accelerometers only")
         _bench_serial(model, spec, reduced=reduced, robots=robots, posture=posture,
                       jobs=jobs, output=output, json_out=json_out, holdout=holdout)
         return
@@ -270,13 +284,14 @@ def bench_detection(
     joints = tuple(j.strip() for j in excited.split(",") if j.strip())
     if not joints or any(j not in ("shoulder", "elbow") for j in joints):
         raise ConfigError(f"--excited takes shoulder and/or elbow, got {excited!r}")
-    suite = dataclasses.replace(suite, excitations=joints, model_free=model_free)
+    suite = dataclasses.replace(suite, excitations=joints, model_free=model_free,
+                                response_set=sensors)
     start = time.perf_counter()
     with _progress(hidden=json_out) as progress:
         task = progress.add_task("simulating, ingesting, assessing", total=suite.n_tests)
         rows = run(suite, workers=jobs,
                    on_test=lambda done, total: progress.update(task, completed=done))
-    m = metrics(rows)
+    m = metrics(rows, suite=suite)
     m["seconds"] = time.perf_counter() - start
     m["suite"] = {k: v for k, v in dataclasses.asdict(suite).items() if k != "severities"}
     m["suite"]["severities"] = {k: dict(v) for k, v in suite.severities.items()}
