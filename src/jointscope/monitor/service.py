@@ -158,17 +158,19 @@ def resolve_identity(metadata: Mapping[str, Any], *, robot_id: str | None = None
     rid = robot_id if robot_id is not None else metadata.get("robot_id")
     if not rid or not isinstance(rid, str):
         raise IngestError("the recording names no robot (metadata key 'robot_id'): give "
-                          "--robot ID")
+                          "--robot ID (upload field robot_id)")
     joint = excited_joint if excited_joint is not None else metadata.get("excited_joint")
     if joint is None:
         raise IngestError("the recording does not say which joint was excited (metadata key "
-                          "'excited_joint'): give --excited-joint NAME")
+                          "'excited_joint'): give --excited-joint NAME (upload field "
+                          "excited_joint)")
     if not isinstance(joint, str) or not joint:
         raise IngestError(f"metadata key 'excited_joint' must be a joint name, got {joint!r}")
     angle = posture if posture is not None else metadata.get("posture_deg")
     if angle is None:
         raise IngestError("the recording does not give the test posture (metadata key "
-                          "'posture_deg' [deg]): give --posture DEG")
+                          "'posture_deg' [deg]): give --posture DEG (upload field "
+                          "posture_deg)")
     if isinstance(angle, bool) or not isinstance(angle, int | float) \
             or not math.isfinite(angle):
         raise IngestError(f"metadata key 'posture_deg' must be a finite angle in degrees, "
@@ -177,7 +179,7 @@ def resolve_identity(metadata: Mapping[str, Any], *, robot_id: str | None = None
     if when is None:
         raise IngestError("the recording does not say when it was recorded (metadata key "
                           "'recorded_at', ISO 8601): give --recorded-at TIME (or "
-                          "--recorded-at now)")
+                          "--recorded-at now; upload field recorded_at)")
     return TestIdentity(rid, joint, float(angle), _parse_time(when))
 
 
@@ -267,7 +269,7 @@ def ingest_result(store: Store, result, recording: bytes, *, robot_id: str | Non
             raise IngestError(f"sensors {', '.join(unknown)} are not in robot "
                               f"{ident.robot!r}'s spec (sensors: "
                               f"{', '.join(spec.sensor_names)}); map channels to sensors with "
-                              "--channel-map CHANNEL=SENSOR")
+                              "--channel-map CHANNEL=SENSOR (upload field sensor_map)")
         if ident.excited_joint not in spec.joint_names:
             raise IngestError(f"excited joint {ident.excited_joint!r} is not a joint of robot "
                               f"{ident.robot!r} (joints: {', '.join(spec.joint_names)})")
@@ -292,7 +294,8 @@ def ingest_result(store: Store, result, recording: bytes, *, robot_id: str | Non
                     f"the recording has no channels for sensors {', '.join(lacking)}, which "
                     f"baseline {stored.id} of this test configuration was made with; a test "
                     "is assessed on every baseline sensor (map differently named channels "
-                    "with --channel-map CHANNEL=SENSOR); nothing was stored")
+                    "with --channel-map CHANNEL=SENSOR, upload field sensor_map); nothing "
+                    "was stored")
         if not new_config:
             keys = repo.baseline_keys(ident.robot)
             if keys and new.config_key not in keys:
@@ -300,7 +303,7 @@ def ingest_result(store: Store, result, recording: bytes, *, robot_id: str | Non
                     f"the test configuration of this recording ({ident.excited_joint} "
                     f"excited, posture {ident.posture:g}°, its plan) differs from every "
                     f"baseline of robot {ident.robot!r}; ingest its healthy tests with "
-                    "--new-config and set a baseline for it first")
+                    "--new-config (upload field new_config) and set a baseline for it first")
         existing = repo.test_with_recording(ident.robot, new.sha256)
         if existing is not None:
             # Stored before but never assessed (no baseline then): assess it now. A test
