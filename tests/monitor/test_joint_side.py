@@ -33,19 +33,21 @@ def test_nan_scores_count_as_no_change_and_one_joint_has_no_margin():
     assert locate_joint_side(["a", "b"], [], LIMITS).jumps == {}
 
 
-@pytest.fixture(scope="module")
-def sensorless_visits():
-    """One twin robot with only the controller's signals: baselines of 3 healthy tests per
-    excitation, then a healthy visit and a moderate elbow-friction visit."""
+def visits(response_set):
+    """One twin robot with ``response_set`` sensors: baselines of 3 healthy tests per
+    excitation, then a healthy visit and a moderate elbow-friction visit, assessed (with
+    the twin's signature library where its sensors A–D are there)."""
     from jointscope.analysis import analyze
     from jointscope.monitor.engine import EngineTest, PartnerTest, assess_test
+    from jointscope.monitor.signatures import library_for
     from jointscope.monitor.stack import TestArrays, baseline_of
     from jointscope.sim.scenario import Scenario
     from jointscope.sim.twin import twin_robot_spec
 
-    spec = twin_robot_spec("r", model="unmodelled", sensors="controller")
+    spec = twin_robot_spec("r", sensors=response_set)
+    library = library_for(spec) if response_set == "both" else None
     sensors = [s.name for s in spec.sensors_in_chain_order()]
-    base = Scenario(nuisance=Scenario().nuisance).with_overrides({"test.sensors": "controller"})
+    base = Scenario().with_overrides({"test.sensors": response_set})
 
     def arrays(excited, seed, **faults):
         sc = base.with_overrides({"test.excited": excited, "seed": seed,
@@ -66,8 +68,13 @@ def sensorless_visits():
         arr, result = tests["elbow"]
         test = EngineTest(2, "r", "elbow", when, arr, result.bands)
         out[name] = assess_test(test, baselines["elbow"], spec=spec, limits=LIMITS,
-                                partners=[partner])
+                                partners=[partner], library=library)
     return out
+
+
+@pytest.fixture(scope="module")
+def sensorless_visits():
+    return visits("controller")
 
 
 def test_sensorless_twin_locates_elbow_friction_by_the_joint_signals(sensorless_visits):
@@ -79,3 +86,31 @@ def test_sensorless_twin_locates_elbow_friction_by_the_joint_signals(sensorless_
     assert all(v.ratio is None for v in a.common.values())
     h = sensorless_visits["healthy"]
     assert h.visit.score < LIMITS.alert and h.located_joint is None
+
+
+def test_a_mixed_set_uses_the_library_on_its_accelerometers():
+    """Accelerometers A–D and the controller's signals: the twin's library (made for A–D)
+    reads the accelerometers, so the fault is located by its signature and its kind
+    named; the common factor is taken over the accelerometers alone."""
+    out = visits("both")
+    a = out["elbow_friction"]
+    assert a.located_joint == "elbow" and a.location_method == "signature"
+    assert a.fault_kind == "friction"
+    assert all(v.ratio is not None for v in a.common.values())
+    assert len(a.sensors) == 10
+    assert out["healthy"].located_joint is None and out["healthy"].level == "O"
+
+
+def test_a_baseline_of_a_subset_of_its_sensors():
+    from jointscope.monitor.baseline import build_baseline
+
+    rng = np.random.default_rng(0)
+    frf = rng.normal(size=(4, 3, 8)) + 1j * rng.normal(size=(4, 3, 8))
+    b = build_baseline(["a", "b", "c"], ["x"], rng.normal(size=(4, 3, 1)), frf, frf * 1.1,
+                       np.full((4, 3, 8), 0.9))
+    sub = b.select(["c", "a"])
+    assert sub.sensors == ("c", "a")
+    np.testing.assert_array_equal(sub.log_mag_mean, b.log_mag_mean[[2, 0]])
+    np.testing.assert_array_equal(sub.centre, b.centre[[2, 0]])
+    with pytest.raises(ValueError, match="no sensors d"):
+        b.select(["d"])

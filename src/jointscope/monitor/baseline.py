@@ -18,6 +18,7 @@ Scores are ≈ 1 for a healthy test (by construction of the spread) and grow wit
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -56,6 +57,19 @@ class Baseline:
     log_ratio_std: np.ndarray
     weight: np.ndarray
     n_tests: int
+
+    def select(self, sensors: Sequence[str]) -> Baseline:
+        """The baseline of a subset of its sensors (in the order given), e.g. the
+        accelerometers of a robot that also records its controller's signals."""
+        missing = [n for n in sensors if n not in self.sensors]
+        if missing:
+            raise ValueError(f"the baseline has no sensors {', '.join(missing)}")
+        rows = [self.sensors.index(n) for n in sensors]
+        return dataclasses.replace(
+            self, sensors=tuple(sensors), centre=self.centre[rows], spread=self.spread[rows],
+            log_mag_mean=self.log_mag_mean[rows], log_mag_std=self.log_mag_std[rows],
+            log_ratio_mean=self.log_ratio_mean[rows], log_ratio_std=self.log_ratio_std[rows],
+            weight=self.weight[rows])
 
 
 def _log_abs(x: np.ndarray) -> np.ndarray:

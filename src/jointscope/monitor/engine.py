@@ -249,11 +249,11 @@ def _visit(test: EngineTest, arrays: TestArrays, baseline: Baseline, score: floa
     """The visit's tests, score, common-factor evidence and signature diagnosis; its
     change features per excitation (empty without a usable library); and per test, per
     joint with joint-side sensors, the largest change score of its signals."""
-    usable = library is not None and tuple(baseline.sensors) == library.sensors
+    # A library applies where the robot has its sensors (a mixed set: its accelerometers).
+    usable = library is not None and set(library.sensors) <= set(baseline.sensors)
     features = {}
     if usable:
-        features[test.excited_joint] = change_features(arrays.f, arrays.frf, arrays.coherence,
-                                                       baseline, library.edges)
+        features[test.excited_joint] = _features(arrays, baseline, library)
     tests, scores, excited = [test.id], [score], [test.excited_joint]
     on_links, at_joints = _sides(spec, baseline.sensors)
     common = {test.excited_joint: _evidence(baseline, arrays, score, on_links)}
@@ -271,9 +271,8 @@ def _visit(test: EngineTest, arrays: TestArrays, baseline: Baseline, score: floa
         common[p.excited_joint] = _evidence(p.baseline, o, o_score, o_links)
         if o_joints:
             joint_scores.append(_joint_scores(o_sc.frf, o_joints))
-        if usable and tuple(p.baseline.sensors) == library.sensors:
-            features[p.excited_joint] = change_features(o.f, o.frf, o.coherence, p.baseline,
-                                                        library.edges)
+        if usable and set(library.sensors) <= set(p.baseline.sensors):
+            features[p.excited_joint] = _features(o, p.baseline, library)
     diagnosis = None
     if usable and any(e in features for e in library.excitations):
         diagnosis = library.classify(features)
@@ -281,6 +280,13 @@ def _visit(test: EngineTest, arrays: TestArrays, baseline: Baseline, score: floa
                   excited=tuple(excited),
                   diagnosis=diagnosis, located_by="signature" if diagnosis else "chain"),
             features, joint_scores)
+
+
+def _features(arrays: TestArrays, baseline: Baseline, library: SignatureLibrary) -> np.ndarray:
+    """A test's change features over the library's sensors."""
+    if tuple(baseline.sensors) != library.sensors:
+        arrays, baseline = arrays.select(library.sensors), baseline.select(library.sensors)
+    return change_features(arrays.f, arrays.frf, arrays.coherence, baseline, library.edges)
 
 
 def _evidence(baseline: Baseline, arrays: TestArrays, score: float,
