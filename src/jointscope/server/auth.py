@@ -26,7 +26,6 @@ from datetime import UTC, datetime
 from typing import Any
 
 from argon2 import PasswordHasher
-from argon2.exceptions import InvalidHashError, VerificationError
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -34,6 +33,7 @@ from jointscope.errors import ConfigError, StoreError
 from jointscope.monitor import service
 from jointscope.monitor.store import Store
 from jointscope.server.errors import Unauthenticated
+from jointscope.server.hashing import SecretHasher
 from jointscope.server.schema import TokenRow
 
 ROLES = ("robot", "viewer", "engineer", "admin")
@@ -47,11 +47,8 @@ ADMINS = frozenset({"admin"})
 # OWASP's argon2id minimum (19 MiB, 2 passes): about 20 ms a check. A token carries 256
 # random bits, so the hash's cost guards nothing a guess could reach; it is argon2id so that a
 # copied table of hashes is of no use either way, and cheap enough to run on every request.
-_HASHER = PasswordHasher(time_cost=2, memory_cost=19456, parallelism=1)
+_HASHER = SecretHasher(PasswordHasher(time_cost=2, memory_cost=19456, parallelism=1))
 _TOKEN = re.compile(r"jst_([0-9a-f]{16})_([A-Za-z0-9_-]{43})")
-# Checked when no row has the prefix, so that an unknown prefix costs the same time as a
-# wrong secret.
-_DUMMY_HASH = _HASHER.hash("jst_0000000000000000_" + "0" * 43)
 
 # Tokens this process has verified, as (row id, the row's argon2 hash) -> SHA-256 of the
 # token: a robot cell or a dashboard presents the same token on every request, and argon2
@@ -208,7 +205,7 @@ def verify(store: Store, token: str) -> Principal:
     with Session(store.engine) as s:
         row = s.scalars(select(TokenRow).where(TokenRow.prefix == m.group(1))).first()
         if row is None:
-            _check(_DUMMY_HASH, token)
+            _check(None, token)  # the same time as a wrong secret
             raise Unauthenticated("invalid API token")
         if not _known(row, token):
             raise Unauthenticated("invalid API token")
@@ -217,11 +214,8 @@ def verify(store: Store, token: str) -> Principal:
         return Principal(row.id, row.role, row.robot_id, row.name)
 
 
-def _check(hashed: str, token: str) -> bool:
-    try:
-        return _HASHER.verify(hashed, token)
-    except (VerificationError, InvalidHashError):
-        return False
+def _check(hashed: str | None, token: str) -> bool:
+    return _HASHER.check(hashed, token)
 
 
 __all__ = ["ADMINS", "ENGINEERS", "READERS", "ROLES", "UPLOADERS", "NewToken", "Principal",

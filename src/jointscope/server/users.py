@@ -23,12 +23,12 @@ from datetime import UTC, datetime, timedelta
 from typing import Any
 
 from argon2 import PasswordHasher
-from argon2.exceptions import InvalidHashError, VerificationError
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
 from jointscope.errors import ConfigError, StoreError
 from jointscope.monitor.store import Store
+from jointscope.server.hashing import SecretHasher
 from jointscope.server.schema import LoginFailureRow, SessionRow, UserRow
 
 #: The roles a person can have.
@@ -41,9 +41,7 @@ _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._@-]{0,63}")
 
 # argon2-cffi's defaults (RFC 9106 low-memory: 64 MiB, 3 passes): a password may be weak,
 # so each guess should cost. About 50-100 ms a sign-in.
-_HASHER = PasswordHasher()
-# Checked when no user has the name, so that an unknown name costs the same as a bad password.
-_DUMMY_HASH = _HASHER.hash("not a password of anyone")
+_HASHER = SecretHasher(PasswordHasher())
 
 
 class SignInError(Exception):
@@ -148,13 +146,6 @@ def remove_user(store: Store, name: str) -> UserInfo:
         return info
 
 
-def _verify(hashed: str, password: str) -> bool:
-    try:
-        return _HASHER.verify(hashed, password)
-    except (VerificationError, InvalidHashError):
-        return False
-
-
 def sign_in(store: Store, name: str, password: str, *,
             now: datetime | None = None) -> NewSession:
     """Check a name and password and open a session.
@@ -178,7 +169,8 @@ def sign_in(store: Store, name: str, password: str, *,
             s.flush()
             fail = None
         row = s.scalars(select(UserRow).where(UserRow.name == name)).first()
-        ok = _verify(row.hash if row is not None else _DUMMY_HASH, password or "")
+        # An unknown name is checked against a dummy hash: it costs what a bad password does.
+        ok = _HASHER.check(row.hash if row is not None else None, password or "")
         if row is None or not ok:
             if fail is None:
                 fail = LoginFailureRow(name=name, count=0, last_at=now)
@@ -191,7 +183,7 @@ def sign_in(store: Store, name: str, password: str, *,
         else:
             if fail is not None:
                 s.delete(fail)
-            if _HASHER.check_needs_rehash(row.hash):
+            if _HASHER.needs_rehash(row.hash):
                 row.hash = _HASHER.hash(password)
             cookie = secrets.token_urlsafe(32)
             csrf = secrets.token_urlsafe(32)
