@@ -225,7 +225,7 @@ def bench_detection(
         "--model-free", help="Register the robots under a model without fault signatures: "
         "localisation by the common factor and the chain rule, no kind.")] = False,
     sensors: Annotated[str, typer.Option(
-        "--sensors", help="The two-link twin's response sensors: accelerometers (A-D), "
+        "--sensors", help="The robots' response sensors: accelerometers (the spec's), "
         "controller (each joint's encoder, velocity and motor effort: no added hardware) or "
         "both.", metavar="SET")] = "accelerometers",
     json_out: JsonOption = False,
@@ -265,11 +265,9 @@ def bench_detection(
         raise ConfigError(f"--sensors must be one of {', '.join(RESPONSE_SETS)}, got "
                           f"{sensors!r}")
     if spec is not None or model not in ("twin-2link", "twin"):
-        if sensors != "accelerometers":
-            raise ConfigError("--sensors controller or both is for the two-link twin so far; "
-                              "the serial models' fleets have accelerometers only")
         _bench_serial(model, spec, reduced=reduced, robots=robots, posture=posture,
-                      jobs=jobs, output=output, json_out=json_out, holdout=holdout)
+                      jobs=jobs, output=output, json_out=json_out, holdout=holdout,
+                      sensors=sensors)
         return
     suite = Suite.reduced() if reduced else Suite()
     if robots is not None:
@@ -311,7 +309,8 @@ EXAMPLE_MODELS = ("ur5", "panda")
 
 def _bench_serial(model: str, spec: Path | None, *, reduced: bool, robots: int | None,
                   posture: str | None, jobs: int | None, output: Path | None,
-                  json_out: bool, holdout: int | None = None) -> None:
+                  json_out: bool, holdout: int | None = None,
+                  sensors: str = "accelerometers") -> None:
     """``bench detection`` of a serial robot model: with its library and model-free."""
     import dataclasses
     import json
@@ -336,7 +335,8 @@ def _bench_serial(model: str, spec: Path | None, *, reduced: bool, robots: int |
                               f"{posture!r}") from None
     else:
         angles = BENCH_POSTURES.get(model if spec is None else spec.stem)
-    suite = SerialSuite(str(spec), posture_deg=angles, n_robots=10, n_holdout=15)
+    suite = SerialSuite(str(spec), posture_deg=angles, n_robots=10, n_holdout=15,
+                        response_set=sensors)
     if reduced:
         suite = dataclasses.replace(suite, n_robots=2, n_holdout=2)
     if robots is not None:
@@ -356,7 +356,8 @@ def _bench_serial(model: str, spec: Path | None, *, reduced: bool, robots: int |
                     else list(suite.posture_deg), "n_robots": suite.n_robots,
                     "n_baseline": suite.n_baseline, "n_holdout": suite.n_holdout,
                     "tests": suite.n_tests, "excitations": list(suite.excitations),
-                    "severities": suite.severities, "seed": suite.seed, "jobs": jobs}
+                    "severities": suite.severities, "seed": suite.seed, "jobs": jobs,
+                    "sensors": sensors}
     if output is not None:
         output.write_text(json.dumps(out, indent=1))
     if json_out:

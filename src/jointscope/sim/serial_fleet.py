@@ -80,6 +80,9 @@ class SerialSuite:
     backlash_shares: Mapping[str, float] = field(default_factory=lambda: BACKLASH_SHARES)
     model_free: bool = False
     changes: tuple[str, ...] = ()  # no non-fault changes for these models (yet)
+    #: The response sensors: the spec's accelerometers, the controller's own signals
+    #: (``enc_``, ``vel_``, ``tau_<joint>`` of every joint), or both.
+    response_set: str = "accelerometers"
 
     def __post_init__(self) -> None:
         robot = self.robot
@@ -94,6 +97,9 @@ class SerialSuite:
                 raise ConfigError(f"posture_deg needs {len(names)} angles, got "
                                   f"{len(self.posture_deg)}")
             object.__setattr__(self, "posture_deg", tuple(float(v) for v in self.posture_deg))
+        if self.response_set not in ("accelerometers", "controller", "both"):
+            raise ConfigError("response_set must be accelerometers, controller or both, got "
+                              f"{self.response_set!r}")
         if self.n_robots < 1 or self.n_baseline < 2 or self.n_holdout < 0:
             raise ConfigError("a suite needs at least 1 robot and 2 baseline visits")
 
@@ -110,7 +116,7 @@ class SerialSuite:
 
     @property
     def sensors(self) -> list[str]:
-        return [s.name for s in self.robot.spec.sensors_in_chain_order()]
+        return [s.name for s in self.robot_spec(0).sensors_in_chain_order()]
 
     @property
     def severities(self) -> dict[str, dict[str, float]]:
@@ -141,6 +147,16 @@ class SerialSuite:
         """Robot ``index`` as the engine sees it (its own id; ``model`` to rename it)."""
         data = self.robot.spec.to_dict()
         data["id"] = robot_id(self.model, index)
+        if self.response_set != "accelerometers":
+            # The controller's signals as the twin's to_recording names them.
+            table = {} if self.response_set == "controller" else dict(data["sensors"])
+            for j in self.robot.joint_names:
+                for prefix, kind in (("enc", "encoder"), ("vel", "velocity"),
+                                     ("tau", "effort")):
+                    table[f"{prefix}_{j}"] = {"joint": j, "kind": kind}
+            data["sensors"] = table
+            data["calibration"] = {k: v for k, v in data.get("calibration", {}).items()
+                                   if k in table}
         if model is not None:
             data["model"] = model
         return RobotSpec.from_dict(data)
@@ -206,7 +222,7 @@ class SerialSuite:
         raw = run_test(model, case.excited, u, sample_rate=plan.sample_rate, sensors=chain,
                        faults=faults)
         return to_recording(model, case.excited, raw, rng, sample_rate=plan.sample_rate,
-                            sensors=chain, posture_deg=0.0,
+                            sensors=chain, posture_deg=0.0, responses=self.response_set,
                             recorded_at=case.recorded_at.isoformat(),
                             metadata={"seed": case.seed, "fault": case.fault,
                                       "severity": case.severity})
