@@ -156,9 +156,9 @@ def serve(
 
 
 def _safe(url: str | None) -> str:
-    from jointscope.server.config import safe_url
+    from jointscope.monitor.store import masked_url
 
-    return safe_url(url or "")
+    return masked_url(url or "")
 
 
 def worker(

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from jointscope.errors import ConfigError
+from jointscope.monitor.store import masked_url
 
 #: Where the HTTP API lives on a server.
 API_PREFIX = "/api/v1"
@@ -223,7 +224,7 @@ class ServerConfig:
         if self.broker_url is not None and not self.broker_url.startswith(
                 ("redis://", "rediss://", "amqp://", "amqps://", "pyamqp://")):
             raise ConfigError(f"--broker must be a redis:// or amqp:// URL, got "
-                              f"{safe_url(self.broker_url)!r}")
+                              f"{masked_url(self.broker_url)!r}")
         if self.webhook_url is not None and not self.webhook_secret:
             raise ConfigError("a webhook needs its signing key: set JOINTSCOPE_WEBHOOK_SECRET")
         if not self.queue or not all(c.isalnum() or c in "-_." for c in self.queue):
@@ -231,7 +232,7 @@ class ServerConfig:
                               f"got {self.queue!r}")
         if self.mqtt_url is not None and not self.mqtt_url.startswith(("mqtt://", "mqtts://")):
             raise ConfigError(f"--mqtt must be an mqtt:// or mqtts:// URL, got "
-                              f"{safe_url(self.mqtt_url)!r}")
+                              f"{masked_url(self.mqtt_url)!r}")
         if self.local_workers < 1:
             raise ConfigError("--workers must be at least 1")
         for rule in self.alert_rules.rule if self.alert_rules else ():
@@ -292,22 +293,11 @@ class ServerConfig:
         return TestPlan.from_toml(self.plan_file) if self.plan_file else None
 
 
-def safe_url(url: str) -> str:
-    """A URL for messages and logs: a password in it replaced by ***."""
-    from urllib.parse import urlsplit, urlunsplit
-
-    parts = urlsplit(url)
-    if parts.password is None:
-        return url
-    netloc = parts.netloc.replace(f":{parts.password}@", ":***@")
-    return urlunsplit(parts._replace(netloc=netloc))
-
-
 def safe_url_in(message: str, url: str) -> str:
     """A message that may quote ``url`` (the store's errors name the database): its
     password masked."""
-    return message.replace(url, safe_url(url))
+    return message.replace(url, masked_url(url))
 
 
 __all__ = ["ALERT_CHANNELS", "API_PREFIX", "DEFAULT_MAX_UPLOAD", "AlertRule", "AlertRules",
-           "ServerConfig", "SmtpSettings", "safe_url", "safe_url_in"]
+           "ServerConfig", "SmtpSettings", "safe_url_in"]

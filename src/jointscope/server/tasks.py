@@ -16,9 +16,9 @@ import uuid
 
 from celery import Celery
 
-from jointscope.monitor.store import Store
+from jointscope.monitor.store import Store, masked_url
 from jointscope.server import jobs
-from jointscope.server.config import ServerConfig, safe_url
+from jointscope.server.config import ServerConfig
 from jointscope.server.errors import Unavailable
 
 log = logging.getLogger("jointscope.server")
@@ -79,7 +79,7 @@ def send(app: Celery, job_id: str) -> None:
                                     "interval_step": 0.5})
     except Exception as exc:  # kombu's errors differ by transport
         log.warning("job %s: broker unreachable: %s", job_id, exc.__class__.__name__)
-        raise Unavailable(f"the job broker at {safe_url(app.conf.broker_url)} does not "
+        raise Unavailable(f"the job broker at {masked_url(app.conf.broker_url)} does not "
                           f"answer; the upload is stored: once the broker is back, "
                           f"'jointscope reprocess' queues it again") from None
 
