@@ -99,9 +99,10 @@ def demo(
 
         if fault not in GROWTH:
             raise ConfigError(f"--fault must be one of {', '.join(GROWTH)}, got {fault!r}")
+        extra = {"sensorless": True} if sensorless else {}
         if json_out:
             rows = run_demo(out_dir, weeks=weeks, fault=fault, model_free=model_free,
-                            sensorless=sensorless)
+                            **extra)
             report = _demo_report(out_dir) if with_report else None
             render.demo_json([r.to_dict() for r in rows], str(out_dir / "jointscope.db"),
                              None if report is None else str(report))
@@ -109,12 +110,12 @@ def demo(
         table = render.demo_table(fault, model_free, sensorless=sensorless)
         if ui.quiet:
             for row in run_demo(out_dir, weeks=weeks, fault=fault, model_free=model_free,
-                                sensorless=sensorless):
+                                **extra):
                 render.add_demo_row(table, row.to_dict())
             ui.out.print(table)
         else:
             _run_demo_live(table, spinner, out_dir, weeks=weeks, fault=fault,
-                           model_free=model_free, sensorless=sensorless)
+                           model_free=model_free, **extra)
     finally:
         spinner.stop()
     report = _demo_report(out_dir, progress=not ui.quiet) if with_report else None
