@@ -71,8 +71,9 @@ def test_model_free_demo_locates_by_the_common_factor(tmp_path):
 
 def test_sensorless_demo_locates_by_the_joint_signals(tmp_path):
     """No accelerometers: the controller's encoders, velocities and efforts alone. Growing
-    elbow friction climbs the levels and is put at the elbow by its own signals in every
-    alerting week; no kind (the twin's library is for accelerometers)."""
+    elbow friction, smaller than the controller library's smallest, climbs the levels and is
+    put at the elbow in every alerting week: by its own signals, agreeing with the closest
+    signature, which does not recognise it, so no kind."""
     rows = run_demo(tmp_path, weeks=5, fault="elbow_friction", sensorless=True)
     levels = [r["level"] for r in rows]
     assert all(rank(a) <= rank(b) for a, b in itertools.pairwise(levels)), levels

@@ -12,9 +12,10 @@ from tests.test_cli import run as cli
 
 @pytest.mark.slow
 def test_sensorless_reduced_suite_detects_and_locates_friction():
-    """Encoders, velocities and efforts only: no false alarm, every friction detected and
-    put at its joint by the joint-signal rule, the thesis's figures absent (no sensor A),
-    no kind (no library for these sensors)."""
+    """Encoders, velocities and efforts only: no false alarm, every friction detected,
+    put at its joint and called friction (the twin's library of the controller's signals),
+    high backlash too; the thesis's figures absent (no sensor A); the non-fault changes
+    named no joint fault."""
     suite = dataclasses.replace(Suite.reduced(), response_set="controller")
     rows = run(suite, workers=1)
     m = metrics(rows, suite=suite)
@@ -24,10 +25,25 @@ def test_sensorless_reduced_suite_detects_and_locates_friction():
         for sev in ("low", "moderate", "high"):
             e = m["faults"][fault][sev]
             assert e["detection"] == 1.0 and e["localisation"] == 1.0, (fault, sev)
-            assert e["classification"] is None
-    assert m["faults"]["elbow_backlash"]["high"]["localisation"] == 1.0
-    assessed = [r.assessment for r in rows if r.assessment is not None]
-    assert {a.location_method for a in assessed} <= {"joint signals", "chain"}
+            assert e["classification"] == 1.0, (fault, sev)
+    high = m["faults"]["elbow_backlash"]["high"]
+    assert high["localisation"] == 1.0 and high["classification"] == 1.0
+    for name, c in m["changes"].items():
+        assert c["named_a_joint_fault"] == 0.0, name
+
+
+def test_the_controller_signals_have_their_own_library_and_no_size_relations():
+    from jointscope.monitor.quantify import sizes_for
+    from jointscope.monitor.signatures import library_for
+    from jointscope.sim.twin import twin_robot_spec
+
+    spec = twin_robot_spec(sensors="controller")
+    lib = library_for(spec)
+    assert lib is not None and set(lib.sensors) == set(spec.sensor_names)
+    assert sizes_for(spec) is None  # fitted on the accelerometers' library
+    both = twin_robot_spec(sensors="both")
+    assert library_for(both).sensors == ("A", "B", "C", "D")
+    assert sizes_for(both) is not None
 
 
 @pytest.mark.parametrize(("args", "match"), [

@@ -323,7 +323,13 @@ def _locate(visit: Visit, chain, spec: RobotSpec, limits: Limits,
     if d is not None:
         # The library does not recognise the change and the common factor cannot place it:
         # a change that looks like none of the joint faults (payload, tooling, structure).
-        # It alerts, but names no joint.
+        # It alerts, but names no joint — unless the controller's signals put it at the
+        # joint the library's closest signature is of: two readings agree (a fault smaller
+        # than the library's, say); the kind stays unnamed.
+        if (joint_side is not None and joint_side.joint is not None and alerts
+                and joint_side.joint == d.joint):
+            return (replace(visit, located_by="joint signals"), joint_side.joint,
+                    joint_side.confidence)
         return replace(visit, located_by="signature"), None, 0.0
     if joint_side is not None and joint_side.joint is not None and alerts:
         return replace(visit, located_by="joint signals"), joint_side.joint, \

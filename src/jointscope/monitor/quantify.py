@@ -171,8 +171,17 @@ def builtin_sizes(model: str) -> SizeModel | None:
 
 
 def sizes_for(spec) -> SizeModel | None:
-    """The size relations the engine uses for a robot (its model's shipped ones)."""
-    return builtin_sizes(spec.model) if spec.model else None
+    """The size relations the engine uses for a robot (its model's shipped ones). They are
+    fitted on the model's shipped library, so a robot without that library's sensors (one
+    that records only its controller's signals) has none."""
+    if not spec.model:
+        return None
+    from jointscope.monitor.signatures import builtin_library
+
+    lib = builtin_library(spec.model)
+    if lib is not None and not set(lib.sensors) <= set(spec.sensor_names):
+        return None
+    return builtin_sizes(spec.model)
 
 
 def fit_relation(fault: str, kind: str, joint: str, unit: str, sizes: Sequence[float],

@@ -329,10 +329,18 @@ def library_for(spec) -> SignatureLibrary | None:
     """The signature library the engine uses for a robot (:class:`jointscope.robot.
     RobotSpec`): its model's shipped library, else its model's library file in the folders
     of :func:`library_dirs` (``jointscope signatures build`` writes it), None if neither.
-    A file made for another model than its name says is not used."""
+    A file made for another model than its name says is not used. A shipped model whose
+    robot lacks its library's sensors gets the model's library of the controller's signals
+    (``<model>.controller``) where there is one and the robot has those."""
     if not spec.model:
         return None
     lib = builtin_library(spec.model)
+    if lib is not None and not set(lib.sensors) <= set(spec.sensor_names):
+        # A robot without the library's sensors: the model's library of the controller's
+        # own signals (encoders, velocities, efforts), if one is shipped and it has them.
+        other = builtin_library(f"{spec.model}.controller")
+        if other is not None and set(other.sensors) <= set(spec.sensor_names):
+            return other
     if lib is not None:
         return lib
     path = find_library_file(spec.model)

@@ -1,0 +1,38 @@
+"""The two-link twin's signature library of the controller's own signals (method.md §10).
+
+Run:  python benchmarks/build_controller_library.py [-j JOBS]     # about 40 s on one core
+
+Trained as the shipped accelerometer library is (``signatures.training_suite``: 6 robots,
+seed 777, disjoint from the detection benchmark's fleet), with every test's responses the
+six controller signals (each joint's encoder, velocity and motor effort). Writes
+``src/jointscope/monitor/data/twin-2link.controller.npz``, which ``library_for`` gives a
+twin robot whose spec has those sensors and not the accelerometers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+
+from jointscope.monitor.signatures import train_library, training_suite
+
+OUT = (Path(__file__).resolve().parents[1] / "src" / "jointscope" / "monitor" / "data"
+       / "twin-2link.controller.npz")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("-j", "--jobs", type=int, default=1)
+    args = parser.parse_args()
+    start = time.perf_counter()
+    suite = dataclasses.replace(training_suite(), response_set="controller")
+    lib = train_library(suite, workers=args.jobs)
+    OUT.write_bytes(lib.to_bytes())
+    print(f"{OUT.name}: sensors {', '.join(lib.sensors)}; {suite.n_tests} tests in "
+          f"{time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
