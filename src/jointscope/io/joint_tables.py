@@ -117,7 +117,10 @@ def sample_rate_of(t: np.ndarray, name: str) -> float:
                           f"row {int(gaps[0]) + 1} of the data: {steps[gaps[0]]:.4g} s against "
                           f"a step of {step:.4g} s): samples were dropped; cut the log to a "
                           "gap-free stretch")
-    return 1.0 / step
+    rate = 1.0 / step
+    # Time stamps in seconds carry round-off: 124.99999999999989 Hz is the 125 Hz it was.
+    whole = round(rate)
+    return float(whole) if whole > 0 and abs(rate - whole) <= 1e-6 * rate else rate
 
 
 def to_recording(layout: JointLayout, data: np.ndarray, name: str, *,
