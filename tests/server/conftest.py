@@ -3,7 +3,9 @@ a token per role, an API client with its in-process worker, and the servers' URL
 test that needs a server skips, saying why, when it does not answer)."""
 
 import socket
+import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -131,3 +133,32 @@ def postgres_url():
     """A fresh PostgreSQL database, dropped afterwards."""
     with fresh_database("jointscope_srv") as (_, url):
         yield url
+
+
+def free_port():
+    """A TCP port on 127.0.0.1 free at this moment."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def served(app, timeout=20.0):
+    """``app`` served by uvicorn in a thread on 127.0.0.1: yields its base URL, stops it on
+    leaving."""
+    import uvicorn
+
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=free_port(),
+                                           log_level="warning", access_log=False))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + timeout
+    while not server.started:
+        assert time.monotonic() < deadline, "uvicorn did not start"
+        assert thread.is_alive(), "uvicorn stopped before it started"
+        time.sleep(0.05)
+    try:
+        yield f"http://127.0.0.1:{server.config.port}"
+    finally:
+        server.should_exit = True
+        thread.join(20)

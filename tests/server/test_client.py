@@ -2,10 +2,8 @@
 through a spool folder, one outcome line per file."""
 
 import json
-import socket
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
@@ -14,33 +12,17 @@ from typer.testing import CliRunner
 from jointscope.cli import app as cli
 from jointscope.monitor import service
 
+from .conftest import free_port, served
+
 pytest.importorskip("uvicorn", reason="the fleet service needs the 'server' extra")
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture
 def live_server(config, db):
-    import uvicorn
-
     from jointscope.server.app import create_app
 
-    port = free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(config, store=db), host="127.0.0.1",
-                                           port=port, log_level="warning", access_log=False))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 20
-    while not server.started:
-        assert time.monotonic() < deadline, "the server did not start"
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(20)
+    with served(create_app(config, store=db)) as url:
+        yield url
 
 
 def run(*args, token):

@@ -4,9 +4,6 @@ why, without /usr/bin/chromium). Screenshots of each page at 1280 and 800 px go 
 /tmp/dash-shots/."""
 
 import re
-import socket
-import threading
-import time
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
@@ -17,7 +14,7 @@ from sqlalchemy.orm import Session
 from jointscope.monitor import service
 from jointscope.robot import RobotSpec
 
-from .conftest import bearer, upload, wait_job
+from .conftest import bearer, served, upload, wait_job
 
 CHROMIUM = Path("/usr/bin/chromium")
 SHOTS = Path("/tmp/dash-shots")
@@ -172,17 +169,11 @@ def test_cli_user_add_list_remove(db, monkeypatch):
 # -- in a browser ------------------------------------------------------------------------------
 
 
-def _free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def live(tmp_path_factory, robot_spec, recordings):
     """uvicorn on 127.0.0.1 with an in-process worker and SQLite: twin-1 with three healthy
     tests as its baseline and a test with shoulder friction; twin-2 with no test yet."""
-    uvicorn = pytest.importorskip("uvicorn")
+    pytest.importorskip("uvicorn", reason="the fleet service needs the 'server' extra")
     import httpx
 
     from jointscope.server import auth, users
@@ -199,30 +190,19 @@ def live(tmp_path_factory, robot_spec, recordings):
     token = auth.create_token(store, "engineer", name="uploads").token
     config = ServerConfig(db_url=store.url, upload_dir=tmp / "uploads",
                           max_upload_bytes=4_000_000)
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(config, store=store), host="127.0.0.1",
-                                           port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 20
-    while not server.started:
-        assert time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.05)
-    url = f"http://127.0.0.1:{port}"
-    with httpx.Client(base_url=url, timeout=60) as api:
-        ids = []
-        for path in recordings:
-            job = upload(api, token, path, robot_id="twin-1").json()
-            done = wait_job(lambda j: api.get(f"/api/v1/jobs/{j}", headers=bearer(token))
-                            .json(), job["job"])
-            assert done["status"] == "done", done
-            ids.append(done["outcome"]["test"])
-        r = api.post("/api/v1/robots/twin-1/baseline", headers=bearer(token),
-                     json={"tests": ids[:3]})
-        assert r.status_code == 201, r.text
-    yield {"url": url, "tests": ids}
-    server.should_exit = True
-    thread.join(10)
+    with served(create_app(config, store=store)) as url:
+        with httpx.Client(base_url=url, timeout=60) as api:
+            ids = []
+            for path in recordings:
+                job = upload(api, token, path, robot_id="twin-1").json()
+                done = wait_job(lambda j: api.get(f"/api/v1/jobs/{j}", headers=bearer(token))
+                                .json(), job["job"])
+                assert done["status"] == "done", done
+                ids.append(done["outcome"]["test"])
+            r = api.post("/api/v1/robots/twin-1/baseline", headers=bearer(token),
+                         json={"tests": ids[:3]})
+            assert r.status_code == 201, r.text
+        yield {"url": url, "tests": ids}
     store.close()
 
 

@@ -5,19 +5,17 @@ alerts, audit log, sign out; live updates without a reload; a viewer sees no mai
 form and is refused (403) when posting one anyway; posts without the CSRF token are
 refused. Screenshots of every page at 1280 and 800 px in /tmp/dash-shots/."""
 
-import threading
-import time
 
 import pytest
 
 from jointscope.monitor import service
 
+from .conftest import served
 from .test_dashboard import (
     CHROME_ARGS,
     CHROMIUM,
     ENGINEER_PW,
     VIEWER_PW,
-    _free_port,
     browser_sign_in,
     shoot,
 )
@@ -27,7 +25,7 @@ from .test_dashboard import (
 def fleet(tmp_path_factory):
     """The demo's fleet (four twins, two weeks of growing faults) uploaded through the API
     of a live server; an engineer and a viewer."""
-    uvicorn = pytest.importorskip("uvicorn")
+    pytest.importorskip("uvicorn", reason="the fleet service needs the 'server' extra")
     import httpx
 
     from jointscope.server import auth, users
@@ -42,21 +40,11 @@ def fleet(tmp_path_factory):
     users.add_user(store, "view", VIEWER_PW, "viewer")
     token = auth.create_token(store, "admin", name="uploads").token
     config = ServerConfig(db_url=store.url, upload_dir=tmp / "uploads")
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(config, store=store), host="127.0.0.1",
-                                           port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 20
-    while not server.started:
-        assert time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.05)
-    url = f"http://127.0.0.1:{port}"
-    with httpx.Client(base_url=url, timeout=120) as api:
-        upload_fleet(api, token, tmp / "recs", weeks=2)
-    yield {"url": url, "store": store, "token": token, "robots": [r.id for r in FLEET]}
-    server.should_exit = True
-    thread.join(10)
+    with served(create_app(config, store=store)) as url:
+        with httpx.Client(base_url=url, timeout=120) as api:
+            upload_fleet(api, token, tmp / "recs", weeks=2)
+        yield {"url": url, "store": store, "token": token,
+               "robots": [r.id for r in FLEET]}
     store.close()
 
 

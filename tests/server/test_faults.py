@@ -22,20 +22,12 @@ from jointscope import io
 from jointscope.monitor import service
 from jointscope.sim.scenario import Scenario
 
-from .conftest import bearer
+from .conftest import bearer, free_port
 
 pytest.importorskip("uvicorn", reason="the fleet service needs the 'server' extra")
 pytestmark = pytest.mark.slow
 
 CLI = [sys.executable, "-m", "jointscope.cli"]
-
-
-def free_port():
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def wait_until(check, timeout, what):
