@@ -225,10 +225,13 @@ class ThesisMethod:
         if suite.model == TWIN_MODEL or not hasattr(suite, "robot"):
             # The thesis's sensors A and C; none on a sensorless fleet (no thesis figures).
             return cls("shoulder", ("A", "C") if "A" in suite.sensors else ())
-        spec = suite.robot.spec
+        # The thesis's method reads accelerometers: the suite's link sensors (none for a
+        # fleet of the controller's signals alone).
+        spec = suite.robot_spec(0)
         joints = spec.joint_names
-        return cls(suite.excitations[0], tuple(s.name for s in spec.sensors_in_chain_order()),
-                   {s.name: joints[s.link - 1] for s in spec.sensors})
+        links = [s for s in spec.sensors_in_chain_order() if not s.joint_side]
+        return cls(suite.excitations[0], tuple(s.name for s in links),
+                   {s.name: joints[s.link - 1] for s in links})
 
     def score(self, z: Mapping[str, float]) -> float:
         if not z:
