@@ -22,8 +22,9 @@ down** (Δ < −:data:`SHIFT_THRESHOLD`), else friction. Δ and ε are reported 
 The dependence on excitation level (both effects fade as the amplitude grows; friction's
 as 1/A, backlash's as δ/A) needs tests at two amplitudes, which the benchmark's visits do
 not have; it is not used. Evaluated on the two-link twin's and the UR5's and Panda's
-fleets (docs/validation.md): weaker than a model's signature library, which is used
-wherever the model has one.
+fleets (docs/validation.md, ``benchmarks/kind_rule.py``): right in 80 %, 68 % and 39 % of
+the fault visits — far weaker than a model's signature library, and on the Panda no better
+than chance. The engine does not use it (a robot without a library gets no kind).
 """
 
 from __future__ import annotations
