@@ -28,6 +28,8 @@ import math
 import os
 import re
 import sqlite3
+import threading
+from collections import OrderedDict
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -44,7 +46,7 @@ from alembic.util import CommandError
 from sqlalchemy import create_engine, delete, event, func, insert, select
 from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.exc import ArgumentError, IntegrityError, SQLAlchemyError
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
 from jointscope.errors import StoreError
 from jointscope.monitor.baseline import Baseline
@@ -725,17 +727,35 @@ class Repository:
 
     def baseline(self, robot_id: str, key: str) -> StoredBaseline | None:
         """The newest baseline of a configuration, None if it has none."""
-        row = self.s.scalars(select(BaselineRow).where(
+        row = self.s.scalars(select(BaselineRow).options(defer(BaselineRow.data)).where(
             BaselineRow.robot_id == robot_id, BaselineRow.config_key == key)
             .order_by(BaselineRow.id.desc())).first()
-        return None if row is None else _stored(row)
+        return None if row is None else self._stored(row)
 
     def stored_baseline(self, baseline_id: int) -> StoredBaseline:
         """A baseline by id, with its statistics."""
-        row = self.s.get(BaselineRow, baseline_id)
+        row = self.s.get(BaselineRow, baseline_id, options=[defer(BaselineRow.data)])
         if row is None:
             raise StoreError(f"no baseline {baseline_id}")
-        return _stored(row)
+        return self._stored(row)
+
+    def _stored(self, row: BaselineRow) -> StoredBaseline:
+        """A stored baseline; its statistics (a 50 kB blob) read and decoded once per
+        process: a baseline row is never changed, and every test of its configuration
+        needs it."""
+        key = (str(self.s.get_bind().url), row.id, aware(row.created_at))
+        with _DECODED_LOCK:
+            baseline = _DECODED.get(key)
+            if baseline is not None:
+                _DECODED.move_to_end(key)
+        if baseline is None:
+            baseline = _baseline_from(row.data)  # loads the deferred column
+            with _DECODED_LOCK:
+                _DECODED[key] = baseline
+                while len(_DECODED) > 256:
+                    _DECODED.popitem(last=False)
+        return StoredBaseline(row.id, row.config_key, tuple(json.loads(row.test_ids)),
+                              aware(row.created_at), baseline)
 
     def baseline_entries(self, robot_id: str | None = None) -> list[BaselineEntry]:
         """The baselines (of one robot, or of all), by robot and age, oldest first."""
@@ -824,8 +844,11 @@ class Repository:
             .where(TestRow.robot_id == test.robot_id, TestRow.config_key == test.config_key,
                    TestRow.id != test_id, TestRow.recorded_at <= test.recorded_at)
             .order_by(TestRow.recorded_at)).all()
-        return [ScorePoint(aware(t), float(score), _fault_size(detail))
-                for t, score, detail in rows]
+        # The sizes feed a trend over the last few sized tests: only the recent details
+        # are parsed (each is a few kB of JSON; a configuration may have hundreds).
+        recent = len(rows) - SIZE_HISTORY
+        return [ScorePoint(aware(t), float(score), _fault_size(detail) if i >= recent else None)
+                for i, (t, score, detail) in enumerate(rows)]
 
     def assessment(self, test_id: int) -> Assessment | None:
         """The stored assessment of a test (None if it has none)."""
@@ -969,9 +992,12 @@ def _summary(r: TestRow) -> TestSummary:
                        recording_sha256=r.recording_sha256)
 
 
-def _stored(row: BaselineRow) -> StoredBaseline:
-    return StoredBaseline(row.id, row.config_key, tuple(json.loads(row.test_ids)),
-                          aware(row.created_at), _baseline_from(row.data))
+#: Tests back from the newest whose fault sizes a score history carries (the size trend
+#: uses the last ``Limits.rate_window`` sized ones).
+SIZE_HISTORY = 20
+#: Decoded baselines by (database, id, created at), newest use last (Repository._stored).
+_DECODED: OrderedDict[tuple, Baseline] = OrderedDict()
+_DECODED_LOCK = threading.Lock()
 
 
 def _baseline_bytes(b: Baseline) -> bytes:
@@ -983,10 +1009,9 @@ def _baseline_bytes(b: Baseline) -> bytes:
     return buf.getvalue()
 
 
-@functools.lru_cache(maxsize=256)
 def _baseline_from(data: bytes) -> Baseline:
     """A stored baseline's arrays (read-only: one decoded baseline serves every test a
-    process assesses against it; decoding is a tenth of a service job's time otherwise)."""
+    process assesses against it)."""
     z = np.load(_io.BytesIO(data), allow_pickle=False)
 
     def frozen(name: str) -> np.ndarray:
