@@ -320,9 +320,12 @@ def print_detection(m: Mapping[str, Any]) -> None:
     method beside), then the healthy visits, Spearman per fault, the non-joint changes and
     the targets."""
     h = m["healthy"]
+    sensors = m["suite"].get("response_set", "accelerometers")
+    with_what = {"controller": " with the controller's signals only",
+                 "both": " with accelerometers and the controller's signals"}.get(sensors, "")
     table = Table(title=f"detection on {m['suite']['n_robots']} "
                         f"{m['suite'].get('label', 'twin')} robots"
-                        f"{m['suite'].get('variant', '')} "
+                        f"{m['suite'].get('variant', '')}{with_what} "
                         f"({m['seconds']:.0f} s); alert limit {m['alert']:g}",
                   title_justify="left")
     for col in ("fault", "severity", "AUROC", "detected", "located", "kind",
