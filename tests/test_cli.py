@@ -146,13 +146,13 @@ def test_simulate_bad_scenarios_exit_2(tmp_path, args, match):
 
 def test_examples_are_valid():
     from jointscope.robot import RobotSpec
-    from jointscope.sim.scenario import Scenario
+    from jointscope.sim.serial_scenario import load_scenario
 
     for path in sorted(EXAMPLES.glob("*.toml")):
         if path.name.startswith("robot_"):
             RobotSpec.from_toml(path)
         else:
-            Scenario.from_toml(path)
+            load_scenario(path)  # the two-link twin's, or a serial robot's (names a spec)
 
 
 def test_database_workflow(tmp_path):

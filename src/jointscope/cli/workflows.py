@@ -207,9 +207,9 @@ def bench_detection(
         "--posture", help="The twin: elbow angle in degrees of every test (the signatures are "
         "made at 0). A serial model: joint angles in degrees, comma-separated (default: the "
         "arm upright, as its library).", metavar="DEGS")] = None,
-    model: Annotated[str, typer.Option(
-        "--model", help="twin-2link (the two-link twin), ur5 or panda (examples/robots), or "
-        "the model of --spec.", metavar="NAME")] = "twin-2link",
+    model: Annotated[str | None, typer.Option(
+        "--model", help="twin-2link (the two-link twin, the default), ur5 or panda "
+        "(examples/robots), or the model of --spec.", metavar="NAME")] = None,
     spec: Annotated[Path | None, typer.Option(
         "--spec", help="Any serial robot model: its spec with the drive file beside it (its "
         "library, if built, beside it too).", metavar="SPEC")] = None,
@@ -259,13 +259,14 @@ def bench_detection(
     import json
     import time
 
-    from jointscope.sim.twin import RESPONSE_SETS
+    from jointscope.sim.twin import RESPONSE_SETS, TWIN_MODEL
     from jointscope.workflows.detection import Suite, metrics, run
 
     if sensors not in RESPONSE_SETS:
         raise ConfigError(f"--sensors must be one of {', '.join(RESPONSE_SETS)}, got "
                           f"{sensors!r}")
-    if spec is not None or model not in ("twin-2link", "twin"):
+    model = model or TWIN_MODEL
+    if spec is not None or model not in (TWIN_MODEL, "twin"):
         _bench_serial(model, spec, reduced=reduced, robots=robots, posture=posture,
                       jobs=jobs, output=output, json_out=json_out, holdout=holdout,
                       sensors=sensors)
