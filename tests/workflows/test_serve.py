@@ -2,10 +2,12 @@
 local service, the dashboard's URL and a user printed; the fleet page shows the robots;
 Ctrl-C (SIGINT) stops it cleanly."""
 
+import queue
 import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -18,13 +20,19 @@ def test_demo_serve_shows_the_fleet_and_stops_on_ctrl_c(tmp_path):
         [sys.executable, "-m", "jointscope.cli", "demo", "--serve", "--port", "0",
          "--no-browser", "--weeks", "1", "--serve-for", "300", "-o", str(tmp_path / "demo")],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout] + [lines.put(None)],
+                     daemon=True).start()
     try:
         out = ""
         deadline = time.monotonic() + 240
-        while "Ctrl-C stops" not in out:
-            line = proc.stdout.readline()
-            assert line or proc.poll() is None, f"demo --serve ended early: {out}"
-            assert time.monotonic() < deadline, f"no URL printed in time: {out}"
+        # Whitespace-insensitive, and never blocked on a read past the deadline.
+        while "Ctrl-C stops" not in " ".join(out.split()):
+            try:
+                line = lines.get(timeout=max(0.1, deadline - time.monotonic()))
+            except queue.Empty:
+                raise AssertionError(f"no URL printed in time: {out}") from None
+            assert line is not None, f"demo --serve ended early: {out}"
             out += line
         url = re.search(r"(http://127\.0\.0\.1:\d+)/fleet", out).group(1)
         user = re.search(r"Sign in as\s+(\S+)", out).group(1)
@@ -38,7 +46,10 @@ def test_demo_serve_shows_the_fleet_and_stops_on_ctrl_c(tmp_path):
                 assert f'href="/robots/{rid}"' in r.text
             assert '<svg class="spark"' in r.text  # assessed tests, with their scores
         proc.send_signal(signal.SIGINT)
-        rest, _ = proc.communicate(timeout=60)
+        proc.wait(timeout=60)
+        rest = ""
+        while (line := lines.get(timeout=10)) is not None:
+            rest += line
         assert proc.returncode == 0 and "stopped." in rest
     finally:
         if proc.poll() is None:

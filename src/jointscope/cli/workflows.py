@@ -141,11 +141,12 @@ def _serve_demo(out_dir: Path, **options: Any) -> None:
 
     def ready(demo) -> None:
         spinner.stop()
+        # soft_wrap: a long folder path is not broken across lines (scripts read these).
         ui.out.print(f"The demo fleet ({', '.join(demo.robots)}; {demo.tests} tests) is "
                      f"served at:\n\n  {demo.url}/fleet\n\nSign in as [bold]{demo.user}"
                      f"[/bold] with the password [bold]{demo.password}[/bold] "
-                     f"(an engineer). Data in {demo.folder}. Ctrl-C stops the service.",
-                     highlight=False)
+                     f"(an engineer).\nData in {demo.folder}.\nCtrl-C stops the service.",
+                     highlight=False, soft_wrap=True)
 
     try:
         serve_demo(out_dir, progress=progress, on_ready=ready, **options)
