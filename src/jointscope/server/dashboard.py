@@ -246,6 +246,16 @@ def sparkline(scores: list[float], levels: list[str], alert: float, alarm: float
 _LEVEL_COLOUR = {"O": "#1d6b34", "S": "#8a5a00", "H": "#b23c00", "E": "#b00020"}
 
 
+def _reports(request: Request, me: Any) -> Any:
+    """:mod:`jointscope.report.html`, or the 503 page when the server lacks the extra."""
+    try:
+        from jointscope.report import html
+    except ImportError:
+        return _refuse(request, 503, "the reports need the 'report' extra on the server "
+                                     "(pip install 'jointscope[report]')", me)
+    return html
+
+
 def _test_request(request: Request, test_id: int) -> tuple[Any, Any, Any] | Response:
     """Who asks, the store and the test's summary for a page about one test — or the
     answer instead: the sign-in page, or 404 for a test that is not there (an id beyond
@@ -612,12 +622,10 @@ def routes() -> APIRouter:
         if isinstance(got, Response):
             return got
         me, store, _info = got
-        try:
-            from jointscope.report.html import test_report
-        except ImportError:
-            return _refuse(request, 503, "the reports need the 'report' extra on the server "
-                                         "(pip install 'jointscope[report]')", me)
-        return HTMLResponse(test_report(store, test_id), headers=_headers(_REPORT_CSP))
+        html = _reports(request, me)
+        if isinstance(html, Response):
+            return html
+        return HTMLResponse(html.test_report(store, test_id), headers=_headers(_REPORT_CSP))
 
     @r.get("/robots/{robot_id}/report")
     def robot_report(request: Request, robot_id: str) -> Response:
@@ -629,12 +637,10 @@ def routes() -> APIRouter:
             service.robot(store, robot_id)
         except StoreError:
             return _refuse(request, 404, f"no robot {robot_id!r}", me)
-        try:
-            from jointscope.report.html import robot_report as make
-        except ImportError:
-            return _refuse(request, 503, "the reports need the 'report' extra on the server "
-                                         "(pip install 'jointscope[report]')", me)
-        return HTMLResponse(make(store, robot_id), headers=_headers(_REPORT_CSP))
+        html = _reports(request, me)
+        if isinstance(html, Response):
+            return html
+        return HTMLResponse(html.robot_report(store, robot_id), headers=_headers(_REPORT_CSP))
 
     @r.get("/tests/{test_id}")
     def test_page(request: Request, test_id: int) -> Response:

@@ -46,6 +46,7 @@ from jointscope.config import apply_overrides, build, read_toml, to_data
 from jointscope.errors import ConfigError
 from jointscope.plan import TestPlan
 from jointscope.recording import Recording
+from jointscope.sim.scenario import Nuisance
 
 
 @dataclass(frozen=True)
@@ -68,13 +69,6 @@ class SerialFaults:
 
 
 @dataclass(frozen=True)
-class SerialNuisance:
-    parameter_scatter: float = 0.0
-    sensor_noise: float = 2e-3
-    amplitude_jitter: float = 0.0
-
-
-@dataclass(frozen=True)
 class SerialScenario:
     """One simulated test of a serial robot (module docstring for the file layout).
 
@@ -88,7 +82,7 @@ class SerialScenario:
     test: SerialTest = field(default_factory=SerialTest)
     excitation: SerialExcitation = field(default_factory=SerialExcitation)
     faults: SerialFaults = field(default_factory=SerialFaults)
-    nuisance: SerialNuisance = field(default_factory=SerialNuisance)
+    nuisance: Nuisance = field(default_factory=Nuisance)  # the two-link twin's, as is
     root: str = "."
 
     def __post_init__(self) -> None:
