@@ -9,7 +9,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "jointscope"
 
 #: Layer of each top-level module or package of jointscope, bottom first.
 LAYERS = {
-    "__init__": 0, "__main__": 7, "errors": 0, "config": 0,
+    "__init__": 0, "__main__": 7, "errors": 0, "config": 0, "files": 0,
     "signal": 1, "models": 1,
     "sim": 2, "recording": 2, "robot": 2, "plan": 2,
     "analysis": 3, "io": 3,

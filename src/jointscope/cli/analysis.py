@@ -27,6 +27,7 @@ from jointscope.cli.common import (
 )
 from jointscope.config import parse_overrides
 from jointscope.errors import ConfigError
+from jointscope.files import write_atomically
 
 
 def register(app: typer.Typer) -> None:
@@ -269,14 +270,7 @@ def excitation(
         np.save(buf, x)
     else:
         raise ConfigError(f"output must end in .csv, .json or .npy, got {output.name}")
-    # Complete or absent: a temporary name in the same folder, then the rename.
-    tmp = output.with_name(output.name + ".part")
-    try:
-        tmp.write_bytes(buf.getvalue())
-        tmp.replace(output)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise ConfigError(f"cannot write {output}: {exc.strerror or exc}") from None
+    write_atomically(output, buf.getvalue())
     noverlap = int(np.floor(0.2 * nperseg))
     # Check the blocks the analysis will take (the plan's discard, as many as fit), from the
     # first line the sweep excites by design (first_excited_line): below it the spectrum is

@@ -11,6 +11,7 @@ import typer
 from jointscope.cli import render
 from jointscope.cli.common import JsonOption, _flag, _info, _progress, add_command, new_app
 from jointscope.errors import ConfigError
+from jointscope.files import write_atomically
 
 
 def register(app: typer.Typer) -> None:
@@ -189,13 +190,7 @@ def signatures_build(
         lib = train_library(suite, workers=jobs,
                             on_test=lambda done, total: progress.update(task, completed=done))
     seconds = time.perf_counter() - start
-    tmp = path.with_name(path.name + ".part")
-    try:
-        tmp.write_bytes(lib.to_bytes())
-        tmp.replace(path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise ConfigError(f"cannot write {path}: {exc.strerror or exc}") from None
+    write_atomically(path, lib.to_bytes())
     installed = None
     if install:
         folder = user_library_dir()

@@ -42,6 +42,7 @@ import numpy as np
 from scipy import signal as sp_signal
 
 from jointscope.errors import ConfigError, SignalError
+from jointscope.files import write_atomically
 from jointscope.plan import FrfSettings, SweepSettings, TestPlan
 from jointscope.signal import first_excited_line, sweep, sweep_check
 from jointscope.signal._spectra import block_layout, cross_spectra
@@ -653,12 +654,4 @@ def _toml(v) -> str:
 
 def write_plan(d: Design, path: str | Path) -> Path:
     """Write the design's plan TOML, complete or not at all (temporary name, rename)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    try:
-        tmp.write_text(d.plan_toml())
-        tmp.replace(path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise ConfigError(f"cannot write {path}: {exc.strerror or exc}") from None
-    return path
+    return write_atomically(path, d.plan_toml())
