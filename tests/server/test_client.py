@@ -89,3 +89,11 @@ def test_jointscope_serve_runs_the_service_in_one_command(tmp_path):
     assert proc.returncode in (0, -15) and "Traceback" not in err, err
     assert (tmp_path / "laptop.db").is_file()
     assert "serving http://127.0.0.1" in err and "GET /api/v1/status 401" in err
+
+
+def test_upload_without_files_needs_a_spool(tokens):
+    code, out, err = run("--server", "http://127.0.0.1:9", token=tokens["robot"])
+    assert code == 2 and out == "" and "Traceback" not in err
+    assert err.strip().splitlines() == [
+        "error: name the recordings to upload, or give --spool DIR to send what waits there"]
+    assert tokens["robot"] not in err
