@@ -59,3 +59,46 @@ def test_the_twin_ships_its_size_relations():
         assert math.exp(rel.residual_high) < 1.3 and math.exp(rel.residual_low) > 1 / 1.3
     assert sizes.relations["elbow_backlash"].unit == "arcmin"
     assert builtin_sizes("no-such-model") is None
+
+
+def test_fit_sizes_recovers_each_class_and_travels_with_its_library():
+    """Training visits on an exact power law x = 40·size^(1/0.8) along the class's centroid:
+    fit_sizes recovers the exponent and the unit of each kind (backlash from its half-gap in
+    rad to the total gap in arcmin), and the relations survive the library's file."""
+    from dataclasses import replace
+
+    from jointscope.monitor.quantify import ARCMIN, fit_sizes, sizes_for
+    from jointscope.monitor.signatures import SignatureLibrary, TrainingVisit
+
+    pattern_f, pattern_b = np.array([1.0, 2.0, 0.0, 1.0]), np.array([0.0, -1.0, 3.0, 1.0])
+    lib = build_library("m", ["A"], ["shoulder"], [
+        ("elbow_friction", "elbow", "friction", {"shoulder": pattern_f}),
+        ("elbow_backlash", "elbow", "backlash", {"shoulder": pattern_b})],
+        edges=tuple(range(5)))
+    rng = np.random.default_rng(1)
+    visits = []
+    for robot in range(4):
+        for share in (0.25, 0.5, 1.0):
+            for fault, value, size in (("elbow_friction", 0.4 * share, 0.4 * share),
+                                       ("elbow_backlash", 4e-4 * share,
+                                        2 * 4e-4 * share * ARCMIN)):
+                c = lib.centroids[lib.faults.index(fault)]
+                x = 40 * size ** (1 / 0.8) * np.exp(0.02 * rng.standard_normal())
+                visits.append(TrainingVisit(robot, fault, "elbow", fault.split("_")[1],
+                                            value, {"shoulder": c * x}))
+    sizes = fit_sizes(lib, visits, rated_torque=lambda joint: 4.0)
+    for fault, unit in (("elbow_friction", "N·m"), ("elbow_backlash", "arcmin")):
+        rel = sizes.relations[fault]
+        assert rel.slope == pytest.approx(0.8, rel=0.03) and rel.unit == unit
+        assert rel.n_visits == 12 and rel.residual_low < 0 < rel.residual_high
+    assert sizes.relations["elbow_friction"].rated_torque == 4.0
+    assert sizes.relations["elbow_backlash"].rated_torque is None
+    carried = SignatureLibrary.from_bytes(replace(lib, sizes=sizes).to_bytes())
+    assert carried.sizes == sizes
+    assert SignatureLibrary.from_bytes(lib.to_bytes()).sizes is None
+
+    class Spec:  # a robot of model "m" with the library's sensor
+        model, sensor_names = "m", ("A",)
+
+    assert sizes_for(Spec(), carried) == sizes
+    assert sizes_for(Spec(), lib) is None  # a library without relations: no size

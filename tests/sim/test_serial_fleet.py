@@ -91,6 +91,34 @@ def test_library_from_a_small_fleet_and_the_engine_finds_it(tmp_path, monkeypatc
         sig.library_for(spec)
 
 
+def test_a_library_of_the_controller_signals_beside_the_accelerometers(tmp_path, monkeypatch):
+    """`signatures build --sensors controller` makes a second library of a model; the
+    engine gives each robot the one whose sensors it has, with the size relations fitted on
+    that library's own centroids."""
+    shares = {"friction_shares": {"moderate": 0.05, "high": 0.1},
+              "backlash_shares": {"moderate": 0.5, "high": 1.0}}
+    ctrl = small(response_set="controller", **shares)
+    lib = sig.train_library(ctrl, workers=1, sizes=True)
+    joints = ctrl.robot.joint_names
+    assert set(lib.sensors) == {f"{p}_{j}" for j in joints for p in ("enc", "vel", "tau")}
+    assert lib.sizes is not None and set(lib.sizes.relations) == set(lib.faults)
+    accel = sig.train_library(small(**shares), workers=1)
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "home"))
+    monkeypatch.setenv(sig.LIBRARY_PATH_ENV, str(tmp_path))
+    assert sig.library_file_name("ur5", "controller") == "ur5.controller.signatures.npz"
+    lib.save(tmp_path / sig.library_file_name("ur5", "controller"))
+    accel.save(tmp_path / sig.library_file_name("ur5"))
+    from jointscope.monitor.quantify import sizes_for
+
+    sensorless, with_accelerometers = ctrl.robot_spec(0), small().robot_spec(0)
+    assert sig.library_for(sensorless).sensors == lib.sensors
+    assert sizes_for(sensorless) == lib.sizes
+    assert sig.library_for(with_accelerometers).sensors == tuple("ABCDEF")
+    assert sizes_for(with_accelerometers) is None  # that library was made without sizes
+    both = small(response_set="both").robot_spec(0)
+    assert sig.library_for(both).sensors == tuple("ABCDEF")  # the accelerometers' first
+
+
 def _run(*args, env=None):
     from typer.testing import CliRunner
 
@@ -117,6 +145,7 @@ def test_signatures_build_writes_the_library_beside_the_spec(tmp_path):
     out = json.loads(res.stdout)
     assert out["library"] == str(tmp_path / "ur5.signatures.npz")
     assert out["tests"] == 1 * 1 * (5 + 6) and len(out["classes"]) == 2
+    assert out["sensor_set"] == "accelerometers" and out["size_relations"] == 2
     lib = sig.read_library(tmp_path / "ur5.signatures.npz")
     assert lib.excitations == ("wrist_3_joint",)
     assert (home / "jointscope" / "signatures" / "ur5.signatures.npz").exists()
@@ -128,6 +157,7 @@ def test_signatures_build_writes_the_library_beside_the_spec(tmp_path):
     (["nothere.toml"], "no robot spec"),
     ([str(ROOT / "examples" / "robot_twin.toml")], "no drive file"),
     ([str(UR5), "--joints", "knee"], "has no joint 'knee'"),
+    ([str(UR5), "--sensors", "imu"], "--sensors must be one of accelerometers, controller"),
 ])
 def test_signatures_build_errors_are_one_line(args, message):
     res = _run("signatures", "build", *args)

@@ -136,6 +136,10 @@ def signatures_build(
     joints: Annotated[str | None, typer.Option(
         "--joints", help="Only these joints, comma-separated: excited in each visit and "
         "given faults (default: every joint).", metavar="NAMES")] = None,
+    sensors: Annotated[str, typer.Option(
+        "--sensors", help="Response sensors of the fleet's tests: 'accelerometers' (the "
+        "spec's), 'controller' (every joint's encoder, velocity and motor effort: for robots "
+        "tested without added sensors) or 'both'.", metavar="SET")] = "accelerometers",
     install: Annotated[bool, _flag("--install", help="Also copy it to the user's library "
                                    "folder, which the engine always searches.")] = False,
     force: Annotated[bool, _flag("--force", help="Overwrite an existing library.")] = False,
@@ -148,12 +152,17 @@ def signatures_build(
     added friction (2.5, 5, 10 % of the rated torque) and backlash (0.25, 0.5, 1 × a
     3 arcmin gear) — a visit excites every joint with the plan 'jointscope plan design'
     makes for it — and averages each fault's change pattern into the library the engine
-    classifies with (which joint, friction or backlash). Written as <model>.signatures.npz
-    beside SPEC; the engine finds it in the folders of $JOINTSCOPE_SIGNATURES and in the
-    user's library folder (--install). A 6-axis model with 4 robots: about 1000 tests.
-    Examples:
+    classifies with (which joint, friction or backlash). The library also carries each
+    fault's size relation (added friction in N·m, backlash gap in arcmin, with a 90 %
+    interval), fitted on the same visits. Written as <model>.signatures.npz beside SPEC
+    (<model>.controller.signatures.npz for --sensors controller); the engine finds it in
+    the folders of $JOINTSCOPE_SIGNATURES and in the user's library folder (--install) and
+    uses, of a model's libraries, the one with the most sensors the robot has. A 6-axis
+    model with 4 robots: about 1000 tests. Examples:
 
       jointscope signatures build examples/robots/ur5.toml --posture 0,-90,0,-90,0,0 -j 2
+
+      jointscope signatures build ur5.toml --sensors controller --posture 0,-90,0,-90,0,0
 
       jointscope signatures build panda.toml --robots 2 --install
     """
@@ -162,6 +171,7 @@ def signatures_build(
 
     from jointscope.monitor.signatures import (
         LIBRARY_PATH_ENV,
+        SENSOR_SETS,
         library_file_name,
         train_library,
         user_library_dir,
@@ -174,12 +184,15 @@ def signatures_build(
     if not drives_path(spec).exists():
         raise ConfigError(f"{spec}: no drive file {drives_path(spec).name} beside it (write "
                           "both with 'jointscope robot init --urdf')")
+    if sensors not in SENSOR_SETS:
+        raise ConfigError(f"--sensors must be one of {', '.join(SENSOR_SETS)}, got "
+                          f"{sensors!r}")
     angles = _posture(posture)
     chosen = tuple(j.strip() for j in joints.split(",") if j.strip()) if joints else ()
     suite = SerialSuite(str(spec), posture_deg=None if angles is None else tuple(angles),
                         n_robots=robots, n_holdout=0, seed=TRAINING_SEED,
-                        excitations=chosen, fault_joints=chosen)
-    path = output or spec.with_name(library_file_name(suite.model))
+                        excitations=chosen, fault_joints=chosen, response_set=sensors)
+    path = output or spec.with_name(library_file_name(suite.model, sensors))
     if path.exists() and not force:
         raise ConfigError(f"{path} exists: give --force to overwrite it")
     for joint in suite.excitations:
@@ -187,7 +200,7 @@ def signatures_build(
     start = time.perf_counter()
     with _progress(hidden=json_out) as progress:
         task = progress.add_task(f"simulating the {suite.model} fleet", total=suite.n_tests)
-        lib = train_library(suite, workers=jobs,
+        lib = train_library(suite, workers=jobs, sizes=True,
                             on_test=lambda done, total: progress.update(task, completed=done))
     seconds = time.perf_counter() - start
     write_atomically(path, lib.to_bytes())
@@ -195,7 +208,7 @@ def signatures_build(
     if install:
         folder = user_library_dir()
         folder.mkdir(parents=True, exist_ok=True)
-        installed = folder / library_file_name(suite.model)
+        installed = folder / library_file_name(suite.model, sensors)
         shutil.copyfile(path, installed)
     if json_out:
         render.print_json({"library": str(path), "installed": None if installed is None
@@ -203,6 +216,8 @@ def signatures_build(
                            "robots": robots, "jobs": jobs, "seconds": round(seconds, 1),
                            "classes": list(lib.faults), "sessions_per_class": lib.n_sessions,
                            "excitations": list(lib.excitations), "sensors": list(lib.sensors),
+                           "sensor_set": sensors,
+                           "size_relations": 0 if lib.sizes is None else len(lib.sizes.relations),
                            "posture_deg": None if angles is None else angles})
         return
     _info(f"{lib.model}: {len(lib.faults)} fault classes from {lib.n_sessions} visits each "

@@ -32,7 +32,7 @@ from importlib import resources
 import numpy as np
 
 from jointscope.errors import StoreError
-from jointscope.monitor.signatures import Diagnosis, SignatureLibrary
+from jointscope.monitor.signatures import Diagnosis, SignatureLibrary, TrainingVisit
 
 #: How far beyond the training range of the projection an estimate is still given.
 RANGE_MARGIN = 1.25
@@ -170,18 +170,24 @@ def builtin_sizes(model: str) -> SizeModel | None:
         raise StoreError(f"the size relations of {model} are corrupt: {exc}") from None
 
 
-def sizes_for(spec) -> SizeModel | None:
-    """The size relations the engine uses for a robot (its model's shipped ones). They are
-    fitted on the model's shipped library, so a robot without that library's sensors (one
-    that records only its controller's signals) has none."""
+def sizes_for(spec, library: SignatureLibrary | None = None) -> SizeModel | None:
+    """The size relations the engine uses for a robot: those its signature library
+    (``library``, default :func:`~jointscope.monitor.signatures.library_for`'s) carries, or
+    for the shipped library of a model its shipped ones. They are fitted on that library's
+    centroids, so a robot classified with another library (the controller's signals of a
+    model whose size relations were fitted on its accelerometers) gets none."""
+    from jointscope.monitor.signatures import builtin_library, library_for
+
     if not spec.model:
         return None
-    from jointscope.monitor.signatures import builtin_library
-
-    lib = builtin_library(spec.model)
-    if lib is not None and not set(lib.sensors) <= set(spec.sensor_names):
+    library = library if library is not None else library_for(spec)
+    if library is None:
         return None
-    return builtin_sizes(spec.model)
+    if library.sizes is not None:
+        return library.sizes
+    if library is builtin_library(spec.model):
+        return builtin_sizes(spec.model)
+    return None
 
 
 def fit_relation(fault: str, kind: str, joint: str, unit: str, sizes: Sequence[float],
@@ -221,42 +227,43 @@ TRAINING_SHARES = {
 }
 
 
+def fit_sizes(library: SignatureLibrary, visits: Sequence[TrainingVisit],
+              rated_torque: Callable[[str], float]) -> SizeModel:
+    """The size relation of each fault class of ``library`` from labelled training visits
+    (:func:`~jointscope.monitor.signatures.training_visits`): true size against the
+    projection of each visit's change on its class's centroid, the interval from
+    leave-one-robot-out residuals (:func:`fit_relation`)."""
+    points: dict[str, list[tuple[float, float, int]]] = {}
+    labels: dict[str, tuple[str, str]] = {}
+    for v in visits:
+        size = v.value if v.kind == "friction" else 2 * v.value * ARCMIN
+        x = projection(v.features, library, v.fault)
+        if x > 0 and size > 0:
+            points.setdefault(v.fault, []).append((size, x, v.robot))
+            labels[v.fault] = (v.kind, v.joint)
+    relations = {}
+    for fault, pts in sorted(points.items()):
+        kind, joint = labels[fault]
+        relations[fault] = fit_relation(
+            fault, kind, joint, "N·m" if kind == "friction" else "arcmin",
+            [p[0] for p in pts], [p[1] for p in pts],
+            float(rated_torque(joint)) if kind == "friction" else None,
+            groups=[p[2] for p in pts])
+    return SizeModel(library.model, relations)
+
+
 def train_sizes(n_robots: int = 6, seed: int = 778, *, workers: int | None = None,
                 on_test: Callable[[int, int], None] | None = None) -> SizeModel:
     """Simulate a training fleet of the twin (disjoint from the signature library's, seed
-    777, and the benchmark's) and fit the size relation of each fault class."""
-    from jointscope.monitor.signatures import builtin_library, change_features, fleet_tests
-    from jointscope.monitor.stack import TestArrays, baseline_of
-    from jointscope.sim.fleet import FAULT_JOINT, FAULT_KIND, RATED_TORQUE, Suite
+    777, and the benchmark's) and fit the size relation of each fault class on the shipped
+    library's centroids."""
+    from jointscope.monitor.signatures import builtin_library, training_visits
+    from jointscope.sim.fleet import Suite
     from jointscope.sim.twin import TWIN_MODEL
 
     library = builtin_library(TWIN_MODEL)
     suite = Suite(n_robots=n_robots, n_holdout=0, seed=seed, changes=(),
                   severities={f: {f"s{i}": v for i, v in enumerate(shares)}
                               for f, shares in TRAINING_SHARES.items()})
-    healthy: dict = {}
-    faulty: dict = {}
-    for case, result in fleet_tests(suite, workers=workers, on_test=on_test):
-        arrays = TestArrays.from_result(result, list(library.sensors))
-        if case.role == "baseline":
-            healthy.setdefault((case.robot, case.excited), []).append(arrays)
-        else:
-            faulty.setdefault((case.robot, case.session), {"case": case})[case.excited] = arrays
-    baselines = {k: baseline_of(v) for k, v in healthy.items()}
-    points: dict[str, list[tuple[float, float, int]]] = {}
-    for entry in faulty.values():
-        case = entry["case"]
-        feats = {e: change_features(entry[e].f, entry[e].frf, entry[e].coherence,
-                                    baselines[(case.robot, e)], library.edges)
-                 for e in suite.excitations}
-        size = case.value if FAULT_KIND[case.fault] == "friction" else 2 * case.value * ARCMIN
-        points.setdefault(case.fault, []).append((size, projection(feats, library,
-                                                                   case.fault), case.robot))
-    relations = {}
-    for fault, pts in points.items():
-        kind, joint = FAULT_KIND[fault], FAULT_JOINT[fault]
-        relations[fault] = fit_relation(
-            fault, kind, joint, "N·m" if kind == "friction" else "arcmin",
-            [p[0] for p in pts], [p[1] for p in pts],
-            RATED_TORQUE[joint] if kind == "friction" else None, groups=[p[2] for p in pts])
-    return SizeModel(TWIN_MODEL, relations)
+    visits = training_visits(suite, workers=workers, on_test=on_test, edges=library.edges)
+    return fit_sizes(library, visits, suite.rated_torque)

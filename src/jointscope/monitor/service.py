@@ -399,10 +399,11 @@ def _assess(repo: Repository, test_id: int, limits: Limits | None = None,
         o_base = baselines[other.config_key].baseline
         partners.append(PartnerTest(other.id, other.excited_joint, other.recorded_at,
                                     repo.test_arrays(other.id, o_base.sensors), o_base))
+    library = library_for(spec)
     a = assess_test(EngineTest(t.id, t.robot, t.excited_joint, t.recorded_at, arrays, bands,
                                t.warnings),
                     base, spec=spec, limits=limits, history=repo.score_history(test_id),
-                    partners=partners, library=library_for(spec), sizes=sizes_for(spec))
+                    partners=partners, library=library, sizes=sizes_for(spec, library))
     repo.save_assessment(a, stored.id)
     return a
 

@@ -24,15 +24,19 @@ import json
 import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from jointscope.errors import StoreError
 from jointscope.monitor.baseline import Baseline, _log_abs
+
+if TYPE_CHECKING:
+    from jointscope.monitor.quantify import SizeModel
 
 #: Cosine similarity below which a change is not recognised as any fault of the library.
 #: On the detection benchmark every fault visit scores ≥ 0.74 (moderate and high ≥ 0.815),
@@ -170,6 +174,9 @@ class SignatureLibrary:
         Unit vectors over the full session (every excitation).
     n_sessions : int
         Sessions each centroid was averaged from.
+    sizes : SizeModel, optional
+        The size relations fitted on these centroids (:mod:`jointscope.monitor.quantify`):
+        they hold only with them, so they travel in the same file.
     """
 
     model: str
@@ -181,6 +188,7 @@ class SignatureLibrary:
     kinds: tuple[str, ...]
     centroids: np.ndarray
     n_sessions: int
+    sizes: SizeModel | None = None
 
     def classify(self, features: Mapping[str, np.ndarray]) -> Diagnosis:
         """Diagnose a session from its per-excitation feature vectors (``{excited joint:
@@ -209,6 +217,8 @@ class SignatureLibrary:
         meta = {"model": self.model, "sensors": self.sensors, "excitations": self.excitations,
                 "edges": self.edges, "faults": self.faults, "joints": self.joints,
                 "kinds": self.kinds, "n_sessions": self.n_sessions}
+        if self.sizes is not None:
+            meta["sizes"] = json.loads(self.sizes.to_json())
         buf = _io.BytesIO()
         np.savez_compressed(buf, centroids=self.centroids, meta=np.array(json.dumps(meta)))
         return buf.getvalue()
@@ -218,11 +228,16 @@ class SignatureLibrary:
         with np.load(_io.BytesIO(data), allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             centroids = z["centroids"]
+        sizes = None
+        if meta.get("sizes") is not None:
+            from jointscope.monitor.quantify import SizeModel
+
+            sizes = SizeModel.from_json(json.dumps(meta["sizes"]))
         return cls(model=meta["model"], sensors=tuple(meta["sensors"]),
                    excitations=tuple(meta["excitations"]), edges=tuple(meta["edges"]),
                    faults=tuple(meta["faults"]), joints=tuple(meta["joints"]),
                    kinds=tuple(meta["kinds"]), centroids=centroids,
-                   n_sessions=int(meta["n_sessions"]))
+                   n_sessions=int(meta["n_sessions"]), sizes=sizes)
 
     def save(self, path: str | Path) -> None:
         Path(path).write_bytes(self.to_bytes())
@@ -267,7 +282,7 @@ def builtin_library(model: str) -> SignatureLibrary | None:
         return None
     try:
         return SignatureLibrary.from_bytes(data)
-    except (ValueError, KeyError) as exc:
+    except (ValueError, KeyError, TypeError) as exc:
         raise StoreError(f"the signature library {name} is corrupt: {exc}") from None
 
 
@@ -277,9 +292,17 @@ def builtin_library(model: str) -> SignatureLibrary | None:
 LIBRARY_PATH_ENV = "JOINTSCOPE_SIGNATURES"
 
 
-def library_file_name(model: str) -> str:
-    """The file name of a model's library: ``<model>.signatures.npz``."""
-    return f"{model}.signatures.npz"
+#: The response sensor sets a library can be made for, and the infix of their file names.
+SENSOR_SETS = {"accelerometers": "", "controller": ".controller", "both": ".both"}
+#: Which of a model's libraries a robot that has the sensors of several gets.
+LIBRARY_PREFERENCE = ("both", "accelerometers", "controller")
+
+
+def library_file_name(model: str, sensors: str = "accelerometers") -> str:
+    """The file name of a model's library for a sensor set (:data:`SENSOR_SETS`):
+    ``<model>.signatures.npz`` (accelerometers), ``<model>.controller.signatures.npz``
+    (the controller's own signals), ``<model>.both.signatures.npz``."""
+    return f"{model}{SENSOR_SETS[sensors]}.signatures.npz"
 
 
 def user_library_dir() -> Path:
@@ -296,10 +319,10 @@ def library_dirs() -> list[Path]:
     return [Path(p) for p in env.split(os.pathsep) if p] + [user_library_dir()]
 
 
-def find_library_file(model: str) -> Path | None:
-    """The first ``<model>.signatures.npz`` in :func:`library_dirs`, or None."""
+def find_library_file(model: str, sensors: str = "accelerometers") -> Path | None:
+    """The first library file of a model and sensor set in :func:`library_dirs`, or None."""
     for folder in library_dirs():
-        path = folder / library_file_name(model)
+        path = folder / library_file_name(model, sensors)
         if path.is_file():
             return path
     return None
@@ -320,34 +343,42 @@ def read_library(path: str | Path) -> SignatureLibrary:
 def _read_library(path: str, mtime: int, size: int) -> SignatureLibrary:
     try:
         return SignatureLibrary.from_bytes(Path(path).read_bytes())
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, KeyError, TypeError) as exc:
         raise StoreError(f"the signature library {path} is corrupt or unreadable: "
                          f"{exc}") from None
 
 
 def library_for(spec) -> SignatureLibrary | None:
     """The signature library the engine uses for a robot (:class:`jointscope.robot.
-    RobotSpec`): its model's shipped library, else its model's library file in the folders
-    of :func:`library_dirs` (``jointscope signatures build`` writes it), None if neither.
-    A file made for another model than its name says is not used. A shipped model whose
-    robot lacks its library's sensors gets the model's library of the controller's signals
-    (``<model>.controller``) where there is one and the robot has those."""
+    RobotSpec`), None if its model has none.
+
+    The candidates are the model's libraries for each sensor set (:data:`SENSOR_SETS`):
+    shipped with the package (``<model>.npz``, ``<model>.controller.npz``) or as files in
+    the folders of :func:`library_dirs` (``jointscope signatures build`` writes them). Of
+    those whose sensors the robot has, the first in :data:`LIBRARY_PREFERENCE` (the
+    accelerometers' library before the controller's: with both at hand it met every target
+    of the two-link benchmark, docs/validation.md); if the robot has none of their sensor
+    sets, the model's first library (its classification then uses the sensors it shares).
+    A file made for another model than its name says is not used.
+    """
     if not spec.model:
         return None
-    lib = builtin_library(spec.model)
-    if lib is not None and not set(lib.sensors) <= set(spec.sensor_names):
-        # A robot without the library's sensors: the model's library of the controller's
-        # own signals (encoders, velocities, efforts), if one is shipped and it has them.
-        other = builtin_library(f"{spec.model}.controller")
-        if other is not None and set(other.sensors) <= set(spec.sensor_names):
-            return other
-    if lib is not None:
-        return lib
-    path = find_library_file(spec.model)
-    if path is None:
-        return None
-    lib = read_library(path)
-    return lib if lib.model == spec.model else None
+    candidates = []
+    for sensors, infix in SENSOR_SETS.items():
+        lib = builtin_library(f"{spec.model}{infix}")
+        if lib is None:
+            path = find_library_file(spec.model, sensors)
+            lib = None if path is None else read_library(path)
+            if lib is not None and lib.model != spec.model:
+                lib = None
+        if lib is not None:
+            candidates.append((sensors, lib))
+    have = set(spec.sensor_names)
+    usable = {sensors: lib for sensors, lib in candidates if set(lib.sensors) <= have}
+    for sensors in LIBRARY_PREFERENCE:
+        if sensors in usable:
+            return usable[sensors]
+    return candidates[0][1] if candidates else None
 
 
 # -- training from a simulated fleet ----------------------------------------------------------
@@ -383,17 +414,40 @@ def fleet_tests(suite, *, workers: int | None = None,
             pool.shutdown(cancel_futures=True)
 
 
-def train_library(suite=None, *, workers: int | None = None,
-                  on_test: Callable[[int, int], None] | None = None) -> SignatureLibrary:
-    """Simulate a training fleet of the twin and make the signature library of its faults.
+@dataclass(frozen=True)
+class TrainingVisit:
+    """One faulty visit of a training fleet: its label, its true size and its change
+    features (per excited joint, against its robot's own baseline).
 
-    Each robot's baseline is built from its tests that are not faults, as the store would;
-    every faulty visit's change features (all its excitations) go into its class's
-    centroid. Default fleet: :data:`TRAINING_SUITE`.
+    Attributes
+    ----------
+    robot : int
+        The robot of the fleet (the groups of the size relations' held-out residuals).
+    fault, joint, kind : str
+        The fault class, its joint, and "friction" or "backlash".
+    value : float
+        The fault as the suite adds it: Coulomb torque [N·m] or added half-gap [rad].
+    features : mapping of str to ndarray
+        ``{excited joint: change_features(...)}``.
+    """
+
+    robot: int
+    fault: str
+    joint: str
+    kind: str
+    value: float
+    features: Mapping[str, np.ndarray]
+
+
+def training_visits(suite, *, workers: int | None = None,
+                    on_test: Callable[[int, int], None] | None = None,
+                    edges: Sequence[float] = DEFAULT_EDGES) -> list[TrainingVisit]:
+    """Simulate a training fleet and return its faulty visits' change features.
+
+    Each robot's baseline is built from its tests that are not faults, as the store would.
     """
     from jointscope.monitor.stack import TestArrays, baseline_of
 
-    suite = suite or training_suite()
     sensors = suite.sensors
     healthy: dict[tuple[int, str], list[TestArrays]] = {}
     faulty: dict[tuple[int, int], dict] = {}
@@ -407,15 +461,36 @@ def train_library(suite=None, *, workers: int | None = None,
             # baseline's mean a little and widen its scatter.
             healthy.setdefault((case.robot, case.excited), []).append(arrays)
     baselines = {key: baseline_of(tests) for key, tests in healthy.items()}
-    sessions = []
+    visits = []
     for entry in faulty.values():
         case = entry["case"]
         feats = {e: change_features(entry[e].f, entry[e].frf, entry[e].coherence,
-                                    baselines[(case.robot, e)])
+                                    baselines[(case.robot, e)], edges)
                  for e in suite.excitations}
-        sessions.append((case.fault, suite.fault_joint(case.fault),
-                         suite.fault_kind(case.fault), feats))
-    return build_library(suite.model, sensors, suite.excitations, sessions)
+        visits.append(TrainingVisit(case.robot, case.fault, suite.fault_joint(case.fault),
+                                    suite.fault_kind(case.fault), case.value, feats))
+    return visits
+
+
+def train_library(suite=None, *, workers: int | None = None,
+                  on_test: Callable[[int, int], None] | None = None,
+                  sizes: bool = False) -> SignatureLibrary:
+    """Simulate a training fleet of the twin and make the signature library of its faults.
+
+    Every faulty visit's change features (all its excitations) go into its class's
+    centroid. With ``sizes``, the library also carries the size relations fitted on the same
+    visits (:func:`jointscope.monitor.quantify.fit_sizes`; the suite gives each joint's
+    rated torque). Default fleet: :func:`training_suite`.
+    """
+    suite = suite or training_suite()
+    visits = training_visits(suite, workers=workers, on_test=on_test)
+    lib = build_library(suite.model, suite.sensors, suite.excitations,
+                        [(v.fault, v.joint, v.kind, v.features) for v in visits])
+    if sizes:
+        from jointscope.monitor.quantify import fit_sizes
+
+        lib = replace(lib, sizes=fit_sizes(lib, visits, suite.rated_torque))
+    return lib
 
 
 def training_suite():

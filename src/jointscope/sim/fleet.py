@@ -126,6 +126,10 @@ class Suite:
     def fault_kind(self, fault: str) -> str:
         return FAULT_KIND[fault]
 
+    def rated_torque(self, joint: str) -> float:
+        """The joint's rated torque [N·m] (friction severities are shares of it)."""
+        return RATED_TORQUE[joint]
+
     def robot_spec(self, index: int, model: str | None = None):
         from jointscope.sim.twin import twin_robot_spec
 

@@ -136,11 +136,14 @@ class SerialSuite:
     def fault_kind(self, fault: str) -> str:
         return fault.rsplit("_", 1)[1]
 
+    def rated_torque(self, joint: str) -> float:
+        """The joint's rated torque [N·m] (friction severities are shares of it)."""
+        return float(self.robot.drives[self.robot.joint_index(joint)].rated_torque)
+
     def fault_value(self, fault: str, share: float) -> float:
         """[N·m] of added friction or [rad] of added half-gap."""
-        joint = self.fault_joint(fault)
         if self.fault_kind(fault) == "friction":
-            return float(share * self.robot.drives[self.robot.joint_index(joint)].rated_torque)
+            return float(share * self.rated_torque(self.fault_joint(fault)))
         return float(share * CATALOGUE_HALF_GAP)
 
     def robot_spec(self, index: int, model: str | None = None) -> RobotSpec:

@@ -99,7 +99,7 @@ class _Robot:
         self.spec = spec
         self.limits = robot_limits(spec)
         self.library = library if library is not None else library_for(spec)
-        self.sizes = sizes_for(spec)
+        self.sizes = sizes_for(spec, self.library)
         self.sensors = [s.name for s in spec.sensors_in_chain_order()]
         self.healthy: dict[str, list[TestArrays]] = {}
         self.baselines: dict = {}
@@ -454,15 +454,19 @@ BENCH_POSTURES = {"ur5": (0.0, -90.0, 0.0, -90.0, 0.0, 0.0),
 
 
 def model_library(suite) -> tuple[SignatureLibrary | None, str | None]:
-    """A serial suite's signature library and where it came from: the model's file beside
-    its spec (``jointscope signatures build``), else :func:`library_for`'s; (None, None)."""
+    """A serial suite's signature library and where it came from: of the model's files beside
+    its spec (``jointscope signatures build``, one per sensor set), the first whose sensors
+    the suite's robots have in ``LIBRARY_PREFERENCE``; else :func:`library_for`'s; (None,
+    None)."""
     from pathlib import Path
 
-    from jointscope.monitor.signatures import library_file_name, read_library
+    from jointscope.monitor.signatures import LIBRARY_PREFERENCE, library_file_name, read_library
 
-    beside = Path(suite.spec).with_name(library_file_name(suite.model))
-    if beside.is_file():
-        return read_library(beside), str(beside)
+    have = set(suite.robot_spec(0).sensor_names)
+    for sensors in LIBRARY_PREFERENCE:
+        path = Path(suite.spec).with_name(library_file_name(suite.model, sensors))
+        if path.is_file() and set((lib := read_library(path)).sensors) <= have:
+            return lib, str(path)
     lib = library_for(suite.robot_spec(0))
     return lib, (None if lib is None else "library_for")
 
