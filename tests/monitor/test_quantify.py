@@ -91,10 +91,12 @@ def test_fit_sizes_recovers_each_class_and_travels_with_its_library():
         rel = sizes.relations[fault]
         assert rel.slope == pytest.approx(0.8, rel=0.03) and rel.unit == unit
         assert rel.n_visits == 12 and rel.residual_low < 0 < rel.residual_high
+        assert len(rel.training) == 12 and {r for _, _, r in rel.training} == set(range(4))
     assert sizes.relations["elbow_friction"].rated_torque == 4.0
     assert sizes.relations["elbow_backlash"].rated_torque is None
     carried = SignatureLibrary.from_bytes(replace(lib, sizes=sizes).to_bytes())
     assert carried.sizes == sizes
+    assert carried.sizes.refitted() == sizes  # the kept training visits give it again
     assert SignatureLibrary.from_bytes(lib.to_bytes()).sizes is None
 
     class Spec:  # a robot of model "m" with the library's sensor

@@ -101,6 +101,9 @@ class SizeRelation:
     x_max: float
     rated_torque: float | None
     n_visits: int
+    #: The training visits it was fitted on: (true size, projection, robot) each — kept so
+    #: that the relation can be refitted (:meth:`SizeModel.refitted`) and audited.
+    training: tuple[tuple[float, float, int], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -117,7 +120,26 @@ class SizeModel:
     @classmethod
     def from_json(cls, text: str) -> SizeModel:
         d = json.loads(text)
-        return cls(d["model"], {k: SizeRelation(**v) for k, v in d["relations"].items()})
+        relations = {}
+        for k, v in d["relations"].items():
+            v = dict(v)
+            v["training"] = tuple((float(a), float(b), int(c))
+                                  for a, b, c in v.get("training", ()))
+            relations[k] = SizeRelation(**v)
+        return cls(d["model"], relations)
+
+    def refitted(self) -> SizeModel:
+        """The relations fitted anew on their kept training visits (:func:`fit_relation`
+        as it is now); a relation without them stays as it is."""
+        out = {}
+        for k, r in self.relations.items():
+            if not r.training:
+                out[k] = r
+                continue
+            sizes, xs, robots = zip(*r.training, strict=True)
+            out[k] = fit_relation(r.fault, r.kind, r.joint, r.unit, sizes, xs, r.rated_torque,
+                                  groups=robots)
+        return SizeModel(self.model, out)
 
 
 @dataclass(frozen=True)
@@ -195,16 +217,25 @@ def fit_relation(fault: str, kind: str, joint: str, unit: str, sizes: Sequence[f
                  groups: Sequence[int] | None = None) -> SizeRelation:
     """Least-squares ln(size) on ln(x), with a 90 % prediction interval.
 
-    With ``groups`` (the robot of each point) the interval is the 5th–95th percentile of
-    leave-one-robot-out residuals: each robot's points predicted from a fit on the others.
-    Why: the in-sample residuals of six robots covered the truth in only 79–81 % of a new
-    fleet's visits (the relation itself varies a little from robot to robot); the held-out
-    residuals carry that variation. Without groups, the in-sample residuals.
+    With ``groups`` (the robot of each point, at least three robots) the interval comes from
+    leave-one-robot-out residuals — each robot's points predicted from a fit on the others,
+    so that they carry the relation's variation from robot to robot, which a new robot
+    brings — as a normal prediction interval: their mean ± t(0.95, n − 1)·s·√(1 + 1/n).
+    Why not their 5th–95th percentiles (the first version): with 36 points those rest on
+    two points a side; on the two-link twin they covered the truth in 81 % of a new fleet's
+    friction visits, while the held-out residuals' standard deviation equals that of the
+    new fleet's errors (0.043 / 0.044 shoulder friction, 0.122 / 0.112 elbow friction,
+    0.119 / 0.113 backlash in ln units) and the normal interval from it covers 94 % and
+    96 % (validation.md). Without groups: the in-sample residuals (n − 2 degrees of
+    freedom).
     """
+    from scipy import stats
+
     s = np.log(np.asarray(sizes, dtype=float))
     x = np.log(np.asarray(xs, dtype=float))
     slope, intercept = np.polyfit(x, s, 1)
     res = s - (intercept + slope * x)
+    dof = s.size - 2
     if groups is not None and len(set(groups)) >= 3:
         g = np.asarray(groups)
         held = np.empty_like(res)
@@ -212,11 +243,15 @@ def fit_relation(fault: str, kind: str, joint: str, unit: str, sizes: Sequence[f
             out = g == robot
             b, a = np.polyfit(x[~out], s[~out], 1)
             held[out] = s[out] - (a + b * x[out])
-        res = held
-    lo, hi = np.percentile(res, [5, 95])
-    return SizeRelation(fault, kind, joint, unit, float(intercept), float(slope), float(lo),
-                        float(hi), float(np.exp(x.min())), float(np.exp(x.max())),
-                        rated_torque, int(s.size))
+        res, dof = held, s.size - 1
+    centre = float(np.mean(res)) if dof == s.size - 1 else 0.0
+    spread = float(np.sqrt(np.sum((res - centre) ** 2) / max(dof, 1)))
+    half = float(stats.t.ppf(0.95, max(dof, 1))) * spread * math.sqrt(1 + 1 / s.size)
+    training = () if groups is None else tuple(
+        (float(a), float(b), int(c)) for a, b, c in zip(sizes, xs, groups, strict=True))
+    return SizeRelation(fault, kind, joint, unit, float(intercept), float(slope),
+                        centre - half, centre + half, float(np.exp(x.min())),
+                        float(np.exp(x.max())), rated_torque, int(s.size), training)
 
 
 #: Severities of the training fleet: finer and wider than the benchmark's.
