@@ -364,6 +364,17 @@ def print_detection(m: Mapping[str, Any]) -> None:
                     + ("" if c["similarity_max"] is None
                        else f"best similarity {c['similarity_max']:.2f}; ")
                     + f"by the common factor {_pct(c.get('named_a_joint_common'))})")
+    for kind, q in (m.get("quantify") or {}).items():
+        if not q["estimated"]:
+            result_line(f"{kind} size: no estimate (no size relation for this library)")
+            continue
+        spearman = "—" if q["spearman"] is None else f"{q['spearman']:.3f}"
+        error = ("—" if q["median_relative_error"] is None
+                 else f"{100 * q['median_relative_error']:.1f} %")
+        result_line(f"{kind} size: estimated in {q['estimated']} of {q['visits']} visits, "
+                    f"Spearman with the truth {spearman}; moderate and high "
+                    f"({q['estimated_moderate_high']}): median error {error}, 90 % interval "
+                    f"covers {_pct(q['coverage_90'])}")
     missed = [k for k, v in m["targets"]["checks"].items() if not v]
     result_line("targets: all met" if not missed else f"targets missed: {', '.join(missed)}")
 
