@@ -261,3 +261,27 @@ def test_generic_joint_csv(tmp_path, twin_test):
         io.read(path)
     res = run("analyze", str(path))
     assert res.returncode == 2 and "several joints vary" in res.stderr
+
+
+def test_a_bag_with_the_presets_topics_needs_no_mapping(tmp_path, twin_test):
+    """The JointState topic and the command topic of the preset: read without a mapping
+    (as the service does with an upload), the same recording as with the preset; a bag
+    with another command topic still asks for its mapping."""
+    from jointscope.io.mcap_ros2 import recognised_preset
+
+    path = tmp_path / "test.mcap"
+    write_joint_states(path, twin_test)
+    assert recognised_preset(path) == "ros2-joint-states"
+    plain = io.read(path, sample_rate=FS)
+    preset = io.read(path, mapping="ros2-joint-states", sample_rate=FS)
+    assert plain.names == preset.names
+    np.testing.assert_array_equal(plain.data, preset.data)
+    untrusted = io.read_untrusted(path, sample_rate=FS)
+    np.testing.assert_array_equal(untrusted.data, preset.data)
+    other = tmp_path / "other.mcap"
+    write_joint_states(other, twin_test, command_topic="/fwd/commands")
+    assert recognised_preset(other) is None
+    with pytest.raises(ConfigError, match="give the topic-to-channel mapping"):
+        io.read(other, sample_rate=FS)
+    (tmp_path / "junk.mcap").write_bytes(b"\x89MCAP0\r\n" + b"\0" * 40)
+    assert recognised_preset(tmp_path / "junk.mcap") is None

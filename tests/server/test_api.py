@@ -333,3 +333,29 @@ def test_reprocess_replace_analyses_stored_tests_again_under_a_new_plan(
     code, out, err = run("--plan", str(plan), "--replace", "--yes", "--json")
     assert code == 0 and "replaced" not in err
     assert all(json.loads(x)["outcome"]["duplicate"] for x in out.splitlines())
+
+
+def test_a_ros2_bag_of_the_controllers_signals_uploads_without_a_mapping(
+        client, tokens, db, tmp_path):
+    """A robot without accelerometers sends its ROS 2 bag (JointState and the command): the
+    worker reads it with the preset its topics call for and stores the test."""
+    pytest.importorskip("mcap_ros2.writer", reason="MCAP needs the 'io' extra")
+    from jointscope.robot import RobotSpec
+    from jointscope.sim.scenario import Scenario
+    from tests.io.test_controller_logs import spec_toml, write_joint_states
+
+    spec = tmp_path / "arm.toml"
+    spec.write_text(spec_toml("arm-7", ["shoulder", "elbow"]))
+    service.add_robot(db, RobotSpec.from_toml(spec))
+    rec = Scenario(seed=5).with_overrides({"test.sensors": "controller",
+                                           "test.excited": "elbow"}).simulate()
+    bag = tmp_path / "test.mcap"
+    write_joint_states(bag, rec)
+    eng = tokens["engineer"]
+    r = upload(client, eng, bag, robot_id="arm-7", excited_joint="elbow", posture_deg=0,
+               recorded_at="2026-05-04T10:00:00+00:00", sample_rate=125, new_config=True)
+    assert r.status_code == 202, r.text
+    job = wait_job(job_of(client, eng), r.json()["job"])
+    assert job["status"] == "done", job
+    summary = client.get(f"{API}/tests/{job['outcome']['test']}", headers=bearer(eng)).json()
+    assert summary["robot"] == "arm-7" and summary["excited_joint"] == "elbow"

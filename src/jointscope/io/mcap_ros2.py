@@ -242,6 +242,28 @@ def _stamp(msg: Any, log_time_ns: int) -> float:
     return 1e-9 * log_time_ns
 
 
+def recognised_preset(path: Path) -> str | None:
+    """The preset a file given no mapping is read with: ``ros2-joint-states`` where it has
+    that preset's topics (a ``sensor_msgs/msg/JointState`` on ``/joint_states`` and the
+    command on ``/jointscope/velocity_command``), else None. So a ROS 2 bag of a robot's
+    own signals needs no mapping, on the command line or uploaded to the service."""
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as fh:
+            summary = make_reader(fh, validate_crcs=True).get_summary()
+    except Exception:  # an unreadable file: the read itself says why
+        return None
+    if summary is None:
+        return None
+    schemas = {c.topic: summary.schemas.get(c.schema_id) for c in summary.channels.values()}
+    joint_states = schemas.get("/joint_states")
+    if (joint_states is not None and joint_states.name == "sensor_msgs/msg/JointState"
+            and DEFAULT_COMMAND["topic"] in schemas):
+        return "ros2-joint-states"
+    return None
+
+
 def _samples(path: Path, mapping: dict[str, dict[str, Any]]
              ) -> dict[str, tuple[list[float], list[float]]]:
     """Per channel, the (time, value) of every message of its topic."""
@@ -295,7 +317,8 @@ def read(path: Path, *, mapping: Mapping[str, Any] | str | None = None,
     """Read the mapped topics of a ROS 2 MCAP file as one Recording.
 
     ``mapping`` is a table of channels (:func:`check_mapping`), a preset's name
-    (:data:`PRESETS`), or a table with ``preset`` and channel tables that add to it.
+    (:data:`PRESETS`), or a table with ``preset`` and channel tables that add to it; None
+    for a file with a preset's topics (:func:`recognised_preset`).
 
     Raises
     ------
@@ -312,6 +335,8 @@ def read(path: Path, *, mapping: Mapping[str, Any] | str | None = None,
         raise FormatError("reading MCAP needs mcap and mcap-ros2-support: "
                           "pip install 'jointscope[io]'") from None
     path = Path(path)
+    if not mapping and path.is_file():
+        mapping = recognised_preset(path) or mapping
     if _preset_of(mapping) is not None and not path.is_file():
         raise FormatError(f"file not found: {path}")
     mapping = check_mapping(expand_preset(path, mapping))
