@@ -151,6 +151,15 @@ def test_signatures_build_writes_the_library_beside_the_spec(tmp_path):
     assert (home / "jointscope" / "signatures" / "ur5.signatures.npz").exists()
     res = _run("signatures", "build", str(spec), "--robots", "1")
     assert res.exit_code == 2 and "--force" in res.output
+    # The model's second library, of the controller's signals, beside the first.
+    res = _run("signatures", "build", str(spec), "--robots", "1", "--joints", "wrist_3_joint",
+               "--posture", ",".join(f"{v:g}" for v in UPRIGHT), "--sensors", "controller",
+               "--json")
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["library"] == str(tmp_path / "ur5.controller.signatures.npz")
+    assert out["sensor_set"] == "controller" and out["size_relations"] == 2
+    assert all(s.split("_", 1)[0] in ("enc", "vel", "tau") for s in out["sensors"])
 
 
 @pytest.mark.parametrize("args, message", [
