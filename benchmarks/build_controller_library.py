@@ -2,9 +2,13 @@
 
 Run:  python benchmarks/build_controller_library.py [-j JOBS]     # about 40 s on one core
 
-Trained as the shipped accelerometer library is (``signatures.training_suite``: 6 robots,
-seed 777, disjoint from the detection benchmark's fleet), with every test's responses the
-six controller signals (each joint's encoder, velocity and motor effort). Writes
+Trained on the shipped accelerometer library's fleet (``signatures.training_suite``: 6 robots,
+seed 777, disjoint from the detection benchmark's fleet) without its non-fault changes
+(payload, link stiffness: as healthy tests they widened the baselines the size relations
+are projected against, and the relations then missed the benchmark's sizes — friction
+interval coverage 17 %), with every test's responses the
+six controller signals (each joint's encoder, velocity and motor effort), with the size
+relations fitted on the same visits (``train_library(sizes=True)``). Writes
 ``src/jointscope/monitor/data/twin-2link.controller.npz``, which ``library_for`` gives a
 twin robot whose spec has those sensors and not the accelerometers.
 """
@@ -27,8 +31,8 @@ def main() -> None:
     parser.add_argument("-j", "--jobs", type=int, default=1)
     args = parser.parse_args()
     start = time.perf_counter()
-    suite = dataclasses.replace(training_suite(), response_set="controller")
-    lib = train_library(suite, workers=args.jobs)
+    suite = dataclasses.replace(training_suite(), response_set="controller", changes=())
+    lib = train_library(suite, workers=args.jobs, sizes=True)
     OUT.write_bytes(lib.to_bytes())
     print(f"{OUT.name}: sensors {', '.join(lib.sensors)}; {suite.n_tests} tests in "
           f"{time.perf_counter() - start:.0f} s")

@@ -32,18 +32,19 @@ def test_sensorless_reduced_suite_detects_and_locates_friction():
         assert c["named_a_joint_fault"] == 0.0, name
 
 
-def test_the_controller_signals_have_their_own_library_and_no_size_relations():
-    from jointscope.monitor.quantify import sizes_for
+def test_the_controller_signals_have_their_own_library_and_size_relations():
+    from jointscope.monitor.quantify import builtin_sizes, sizes_for
     from jointscope.monitor.signatures import library_for
     from jointscope.sim.twin import twin_robot_spec
 
     spec = twin_robot_spec(sensors="controller")
     lib = library_for(spec)
     assert lib is not None and set(lib.sensors) == set(spec.sensor_names)
-    assert sizes_for(spec) is None  # fitted on the accelerometers' library
+    # Fitted on that library's own centroids, not the accelerometers' relations.
+    assert sizes_for(spec) is lib.sizes and set(lib.sizes.relations) == set(lib.faults)
     both = twin_robot_spec(sensors="both")
     assert library_for(both).sensors == ("A", "B", "C", "D")
-    assert sizes_for(both) is not None
+    assert sizes_for(both) == builtin_sizes("twin-2link")
 
 
 @pytest.mark.parametrize(("args", "match"), [
