@@ -69,16 +69,21 @@ def test_model_free_demo_locates_by_the_common_factor(tmp_path):
     assert all(r["fault_kind"] is None for r in rows)
 
 
-def test_sensorless_demo_locates_by_the_joint_signals(tmp_path):
+def test_sensorless_demo_names_joint_kind_and_size_from_the_controller_signals(tmp_path):
     """No accelerometers: the controller's encoders, velocities and efforts alone. Growing
-    elbow friction, smaller than the controller library's smallest, climbs the levels and is
-    put at the elbow in every alerting week: by its own signals, agreeing with the closest
-    signature, which does not recognise it, so no kind."""
+    elbow friction (0.013 N·m a week, a fifth of the accelerometer demo's) climbs the levels
+    and is recognised by the twin's library of these signals as elbow friction in every
+    alerting week; once inside the library's calibrated range it gets a size whose 90 %
+    interval holds the truth."""
     rows = run_demo(tmp_path, weeks=5, fault="elbow_friction", sensorless=True)
     levels = [r["level"] for r in rows]
     assert all(rank(a) <= rank(b) for a, b in itertools.pairwise(levels)), levels
     alerting = [r for r in rows if r["level"] != "O"]
     assert len(alerting) >= 3 and rank(levels[-1]) >= rank("H"), levels
-    assert all(r["located_joint"] == "elbow" and r["located_by"] == "joint signals"
-               for r in alerting)
-    assert all(r["fault_kind"] is None for r in rows)
+    assert all(r["located_joint"] == "elbow" and r["located_by"] == "signature"
+               and r["fault_kind"] == "friction" for r in alerting)
+    sized = [r for r in rows if r["fault_size"] is not None]
+    assert sized, rows
+    for r in sized:
+        size = r["fault_size"]
+        assert size["low"] <= r["fault_level"] <= size["high"], r

@@ -282,7 +282,7 @@ def demo_table(fault: str, model_free: bool, *, sensorless: bool = False) -> Tab
     how = "; no fault signatures: located by the common factor" if model_free else ""
     if sensorless:
         how = ("; sensorless: the controller's encoders, velocities and motor efforts, "
-               "located by the joint whose own signals changed")
+               "read with the twin's library of those signals")
     table = Table(title=f"twin-1: {fault.replace('_', ' ')} growing weekly "
                         f"(baseline: 5 healthy visits{how}); the fault and its estimate "
                         f"(≈) in {unit}", title_justify="left")

@@ -51,8 +51,8 @@ def demo(
     sensorless: Annotated[bool, _flag(
         "--sensorless", help="No accelerometers: the robot's sensors are its controller's "
         "own signals (each joint's encoder, velocity and motor current or torque), as a "
-        "robot without added hardware records them; the joint then comes from the joint "
-        "whose own signals changed, and no kind is named.")] = False,
+        "robot without added hardware records them; joint, kind and size then come from "
+        "the twin's library of those signals.")] = False,
     serve: Annotated[bool, _flag(
         "--serve", help="Instead: start a local fleet service (SQLite in --out, in-process "
         "worker), upload a fleet of four twin robots with different faults through its API, "

@@ -88,8 +88,8 @@ def run_demo(out_dir: Path, weeks: int = 12, fault: str = "elbow_friction",
     named. ``on_baseline(done, total)`` reports the baseline tests as they are stored.
     ``sensorless``: no accelerometers — the robot spec's sensors and the recordings'
     responses are the controller's own signals (each joint's encoder, velocity and motor
-    effort; method.md §10), so the joint comes from its own signals and no kind is named
-    (the twin's signature library is for accelerometers)."""
+    effort; method.md §10), read with the twin's library of those signals (joint, kind
+    and size)."""
     if growth is None:
         growth = (SENSORLESS_GROWTH if sensorless else GROWTH)[fault]
     out_dir.mkdir(parents=True, exist_ok=True)
