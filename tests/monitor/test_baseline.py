@@ -119,16 +119,3 @@ def test_common_change_against_a_baseline_sees_a_shared_factor_through_the_noise
     assert healthy > 0.5  # noise alone is unlike
     # The default band runs from 1 Hz to 72 % of the top line.
     assert common_change_against(base, F, frf[0] * factor, coh[0]) < 0.2
-
-
-def test_the_score_is_the_largest_group_rms():
-    """Link sensors score together; each joint's own signals apart (a drive's fault changes
-    its own signals, not the other drives')."""
-    from jointscope.monitor.baseline import Scores
-
-    frf = np.array([1.0, 1.0, 1.0, 5.0, 5.0, 0.1, np.nan])
-    sc = Scores(frf=frf, htf=frf, indicators=frf, worst_indicator=("x",) * 7)
-    assert sc.overall == pytest.approx(np.sqrt((3 + 50 + 0.01) / 6))
-    assert sc.overall_in([[0, 1, 2], [3, 4, 5]]) == pytest.approx(np.sqrt(50.01 / 3))
-    assert sc.overall_in([[0, 1, 2], [6]]) == pytest.approx(1.0)  # an all-NaN group is left out
-    assert np.isnan(sc.overall_in([[6]]))

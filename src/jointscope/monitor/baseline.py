@@ -201,28 +201,8 @@ class Scores:
         the chain; the scalar indicators' z-scores are reported only (with 5 baseline tests
         their MAD is far below their scatter).
         """
-        return self.overall_in([range(self.frf.size)])
-
-    def overall_in(self, groups: Sequence[Sequence[int]]) -> float:
-        """The change score over groups of sensors: the RMS of the FRF scores within each
-        group, and the largest group's.
-
-        A group is a set of sensors that see a fault alike: every link sensor (the
-        structure's motion, :attr:`overall`'s reasoning), or one joint's own signals — the
-        controller's encoder, velocity and effort of a drive, which a fault of that drive
-        changes and a fault elsewhere barely does (method.md §10). Averaging the
-        controller's signals of every joint together diluted a fault's own drive with the
-        unchanged others: on the two-link twin's controller signals, moderate elbow backlash
-        scored a median 3.3 over six signals and 4.6 over its joint's own three (healthy
-        median / max 0.82 / 1.56 and 0.99 / 1.91; validation.md).
-        """
-        per_group = []
-        for group in groups:
-            values = self.frf[list(group)]
-            finite = values[np.isfinite(values)]
-            if finite.size:
-                per_group.append(float(np.sqrt(np.mean(finite**2))))
-        return max(per_group) if per_group else float("nan")
+        finite = self.frf[np.isfinite(self.frf)]
+        return float(np.sqrt(np.mean(finite**2))) if finite.size else float("nan")
 
 
 def _spectral_score(dev: np.ndarray, std: np.ndarray, weight: np.ndarray) -> np.ndarray:

@@ -166,7 +166,7 @@ def assess_test(
     """
     arrays = test.arrays.select(baseline.sensors)
     sc = score_test(baseline, arrays.indicators, arrays.frf, arrays.htf, arrays.coherence)
-    score = sc.overall_in(_score_groups(spec, baseline.sensors))
+    score = sc.overall
     worst = int(np.nanargmax(np.where(np.isfinite(sc.frf), sc.frf, -np.inf)))
     links = [spec.sensor(n).link for n in baseline.sensors]
     # The chain rule and the common factor read how a change spreads along the structure:
@@ -236,13 +236,6 @@ def _sides(spec: RobotSpec, sensors: Sequence[str]) -> tuple[list[int], dict[str
     return on_links, at_joints
 
 
-def _score_groups(spec: RobotSpec, sensors: Sequence[str]) -> list[list[int]]:
-    """The sensor groups of a test's score (:meth:`Scores.overall_in`): the link sensors
-    together, each joint's own signals apart."""
-    on_links, at_joints = _sides(spec, sensors)
-    return [g for g in [on_links, *at_joints.values()] if g]
-
-
 def _joint_scores(frf_scores, at_joints: Mapping[str, list[int]]) -> dict[str, float]:
     """Per joint, the largest change score of its own signals."""
     v = np.asarray(frf_scores, dtype=float)
@@ -270,7 +263,7 @@ def _visit(test: EngineTest, arrays: TestArrays, baseline: Baseline, score: floa
             continue
         o = p.arrays.select(p.baseline.sensors)
         o_sc = score_test(p.baseline, o.indicators, o.frf, o.htf, o.coherence)
-        o_score = o_sc.overall_in(_score_groups(spec, p.baseline.sensors))
+        o_score = o_sc.overall
         tests.append(p.id)
         excited.append(p.excited_joint)
         scores.append(o_score)
