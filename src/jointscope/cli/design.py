@@ -157,8 +157,8 @@ def signatures_build(
     interval), fitted on the same visits. Written as <model>.signatures.npz beside SPEC
     (<model>.controller.signatures.npz for --sensors controller); the engine finds it in
     the folders of $JOINTSCOPE_SIGNATURES and in the user's library folder (--install) and
-    uses, of a model's libraries, the one with the most sensors the robot has. A 6-axis
-    model with 4 robots: about 1000 tests. Examples:
+    gives a robot, of its model's libraries whose sensors it has, the accelerometers' before
+    the controller's. A 6-axis model with 4 robots: about 1000 tests. Examples:
 
       jointscope signatures build examples/robots/ur5.toml --posture 0,-90,0,-90,0,0 -j 2
 
