@@ -58,3 +58,16 @@ def test_bench_cli_rejects_an_unknown_model():
     res = CliRunner().invoke(app, ["bench", "detection", "--model", "kuka"],
                              env={"COLUMNS": "200"})
     assert res.exit_code == 2 and "--spec" in res.output
+
+
+def test_kept_fleets_are_named_by_their_sensor_set():
+    """A fleet of the controller's signals is kept apart from the accelerometers' one of the
+    same model, seed and size (one run must not overwrite the other's FRFs)."""
+    import dataclasses
+
+    from jointscope.workflows.detection import kept_path
+
+    suite = SerialSuite(str(UR5), n_robots=2)
+    assert kept_path(suite).name == "ur5-20261215-2.npz"
+    assert kept_path(dataclasses.replace(suite, response_set="controller")).name == \
+        "ur5-20261215-2-controller.npz"
