@@ -262,6 +262,12 @@ TRAINING_SHARES = {
 }
 
 
+def size_in_unit(kind: str, value: float) -> float:
+    """A fault as a fleet adds it — Coulomb torque [N·m] or added half-gap [rad] — in the
+    unit of its size estimate: N·m, or the total gap in arcmin."""
+    return value if kind == "friction" else 2 * value * ARCMIN
+
+
 def fit_sizes(library: SignatureLibrary, visits: Sequence[TrainingVisit],
               rated_torque: Callable[[str], float]) -> SizeModel:
     """The size relation of each fault class of ``library`` from labelled training visits
@@ -271,7 +277,7 @@ def fit_sizes(library: SignatureLibrary, visits: Sequence[TrainingVisit],
     points: dict[str, list[tuple[float, float, int]]] = {}
     labels: dict[str, tuple[str, str]] = {}
     for v in visits:
-        size = v.value if v.kind == "friction" else 2 * v.value * ARCMIN
+        size = size_in_unit(v.kind, v.value)
         x = projection(v.features, library, v.fault)
         if x > 0 and size > 0:
             points.setdefault(v.fault, []).append((size, x, v.robot))

@@ -27,7 +27,7 @@ from jointscope.monitor.engine import (
     assess_test,
     visit_partners,
 )
-from jointscope.monitor.quantify import ARCMIN, sizes_for
+from jointscope.monitor.quantify import size_in_unit, sizes_for
 from jointscope.monitor.results import Assessment
 from jointscope.monitor.signatures import (
     UNMODELLED,
@@ -302,7 +302,7 @@ def _true_size(case: Case, kind_of: Callable[[str], str]) -> float | None:
     """A case's fault in the unit of its size estimate."""
     if case.role != "fault":
         return None
-    return case.value if kind_of(case.fault) == "friction" else 2 * case.value * ARCMIN
+    return size_in_unit(kind_of(case.fault), case.value)
 
 
 def size_metrics(ss: Sequence[VisitOutcome],
