@@ -43,6 +43,20 @@ def test_suite_cases_are_every_joint_fault_and_severity_physical():
     assert s.plan("wrist_1_joint") == plan
 
 
+def test_scattered_sizes_change_only_the_fault_visits_sizes():
+    plain, scattered = small().cases(), small(size_scatter=0.3).cases()
+    for a, b in zip(plain, scattered, strict=True):
+        assert (a.fault, a.severity, a.seed) == (b.fault, b.severity, b.seed)
+        if a.role == "fault":
+            assert b.value != a.value and 0.2 < b.value / a.value < 5  # 0.3 x 5.4 σ
+        else:
+            assert b.value == a.value
+    from jointscope.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="size_scatter"):
+        small(size_scatter=-0.1)
+
+
 def test_a_simulated_case_is_its_robot_and_its_fault():
     s = small()
     cases = s.cases()

@@ -30,6 +30,27 @@ def test_severities_are_physical_and_the_suite_is_complete():
     assert len({c.seed for c in all_cases}) == len(all_cases)  # every test its own noise
 
 
+def test_scattered_sizes_are_continuous_around_the_severity_and_one_per_visit():
+    import dataclasses
+
+    import numpy as np
+
+    s = dataclasses.replace(Suite(n_holdout=0), size_scatter=0.2)
+    plain = {(c.robot, c.session, c.excited): c.value for c in cases(Suite(n_holdout=0))}
+    ratios = {}
+    for c in cases(s):
+        if c.role != "fault":
+            assert c.value == plain[(c.robot, c.session, c.excited)]  # healthy, changes: as is
+            continue
+        ratios.setdefault((c.robot, c.session), set()).add(c.value / plain[
+            (c.robot, c.session, c.excited)])
+    assert all(len(r) == 1 for r in ratios.values())  # the visit's tests share its size
+    log = np.log([r.pop() for r in ratios.values()])  # 12 robots x 9 visits
+    assert len(log) == 108 and len(set(log.round(12))) == 108
+    # σ of 108 draws of N(0, 0.2): within 0.2 ± 3 x 0.2/√216 (±0.041), mean within ±0.058.
+    assert abs(log.std(ddof=1) - 0.2) < 0.041 and abs(log.mean()) < 0.058
+
+
 @pytest.fixture(scope="module")
 def reduced_rows():
     return run(Suite.reduced())

@@ -230,6 +230,11 @@ def bench_detection(
         "--sensors", help="The robots' response sensors: accelerometers (the spec's), "
         "controller (each joint's encoder, velocity and motor effort: no added hardware) or "
         "both.", metavar="SET")] = "accelerometers",
+    size_scatter: Annotated[float, typer.Option(
+        "--size-scatter", min=0.0, max=1.0, help="Scatter each fault visit's size around its "
+        "severity's (relative σ, log-normal; default 0: one size per severity). With 0.2 the "
+        "true sizes are continuous, so the size estimates' Spearman can reach 1 (with three "
+        "tied sizes it stays below about 0.9).", metavar="SIGMA")] = 0.0,
     json_out: JsonOption = False,
 ) -> None:
     """Detection quality: a fleet of twin robots with friction and backlash at three
@@ -255,6 +260,9 @@ def bench_detection(
 
       jointscope bench detection --sensors controller -j 1   (sensorless: the controller's
       signals alone)
+
+      jointscope bench detection --size-scatter 0.2   (sizes scattered: the size estimates'
+      Spearman against a continuous truth)
     """
     import dataclasses
     import json
@@ -270,7 +278,7 @@ def bench_detection(
     if spec is not None or model not in (TWIN_MODEL, "twin"):
         _bench_serial(model, spec, reduced=reduced, robots=robots, posture=posture,
                       jobs=jobs, output=output, json_out=json_out, holdout=holdout,
-                      sensors=sensors)
+                      sensors=sensors, size_scatter=size_scatter)
         return
     suite = Suite.reduced() if reduced else Suite()
     if robots is not None:
@@ -286,7 +294,7 @@ def bench_detection(
     if not joints or any(j not in ("shoulder", "elbow") for j in joints):
         raise ConfigError(f"--excited takes shoulder and/or elbow, got {excited!r}")
     suite = dataclasses.replace(suite, excitations=joints, model_free=model_free,
-                                response_set=sensors)
+                                response_set=sensors, size_scatter=size_scatter)
     start = time.perf_counter()
     with _progress(hidden=json_out) as progress:
         task = progress.add_task("simulating, ingesting, assessing", total=suite.n_tests)
@@ -313,7 +321,7 @@ EXAMPLE_MODELS = ("ur5", "panda")
 def _bench_serial(model: str, spec: Path | None, *, reduced: bool, robots: int | None,
                   posture: str | None, jobs: int | None, output: Path | None,
                   json_out: bool, holdout: int | None = None,
-                  sensors: str = "accelerometers") -> None:
+                  sensors: str = "accelerometers", size_scatter: float = 0.0) -> None:
     """``bench detection`` of a serial robot model: with its library and model-free."""
     import dataclasses
     import json
@@ -339,7 +347,7 @@ def _bench_serial(model: str, spec: Path | None, *, reduced: bool, robots: int |
     else:
         angles = BENCH_POSTURES.get(model if spec is None else spec.stem)
     suite = SerialSuite(str(spec), posture_deg=angles, n_robots=10, n_holdout=15,
-                        response_set=sensors)
+                        response_set=sensors, size_scatter=size_scatter)
     if reduced:
         suite = dataclasses.replace(suite, n_robots=2, n_holdout=2)
     if robots is not None:
@@ -360,7 +368,7 @@ def _bench_serial(model: str, spec: Path | None, *, reduced: bool, robots: int |
                     "n_baseline": suite.n_baseline, "n_holdout": suite.n_holdout,
                     "tests": suite.n_tests, "excitations": list(suite.excitations),
                     "severities": suite.severities, "seed": suite.seed, "jobs": jobs,
-                    "sensors": sensors}
+                    "sensors": sensors, "size_scatter": suite.size_scatter}
     if output is not None:
         output.write_text(json.dumps(out, indent=1))
     if json_out:

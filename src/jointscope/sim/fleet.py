@@ -63,6 +63,24 @@ def fault_value(fault: str, share: float) -> float:
     return share * CATALOGUE_HALF_GAP
 
 
+def scattered_size(value: float, scatter: float, seed: int, robot: int, session: int) -> float:
+    """A fault visit's size: its severity's ``value`` times a log-normal factor of relative
+    σ ``scatter``, drawn from the visit's own seed (0: the value itself).
+
+    Why: with every robot's visits of a severity at one size, the truth takes three values
+    and the Spearman of a size estimate against it cannot exceed about 0.9, however good the
+    estimate; scattered sizes make the truth continuous (issue 18's ≥ 0.95 is measurable).
+    """
+    if scatter <= 0.0 or value == 0.0:
+        return value
+    draw = np.random.default_rng([seed, robot, session, SIZE_STREAM]).standard_normal()
+    return float(value * np.exp(scatter * draw))
+
+
+#: Stream key of the size draws (apart from the tests' noise seeds, keyed by excitation).
+SIZE_STREAM = 9_001
+
+
 @dataclass(frozen=True)
 class Suite:
     """What a fleet simulation simulates."""
@@ -89,6 +107,8 @@ class Suite:
     #: (encoders, joint velocities, motor efforts at both joints), or both
     #: (:data:`jointscope.sim.twin.RESPONSE_SETS`).
     response_set: str = "accelerometers"
+    #: Relative σ of each fault visit's size around its severity's (:func:`scattered_size`).
+    size_scatter: float = 0.0
 
     @classmethod
     def reduced(cls) -> Suite:
@@ -192,6 +212,8 @@ def cases(suite: Suite) -> list[Case]:
                for fault, levels in suite.severities.items() for sev, share in levels.items()]
             + [("change", name, "change", NONFAULT_CHANGES[name][1]) for name in suite.changes])
         for session, (role, fault, sev, value) in enumerate(conditions):
+            if role == "fault":
+                value = scattered_size(value, suite.size_scatter, suite.seed, r, session)
             for e, excited in enumerate(suite.excitations):
                 seed = int(np.random.default_rng([suite.seed, r, session, e]).integers(2**31))
                 out.append(Case(r, excited, role, session, fault, sev, value, seed))

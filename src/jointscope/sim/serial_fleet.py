@@ -38,7 +38,7 @@ from jointscope.errors import ConfigError
 from jointscope.plan import TestPlan
 from jointscope.recording import Recording
 from jointscope.robot import RobotSpec
-from jointscope.sim.fleet import CATALOGUE_HALF_GAP, Case
+from jointscope.sim.fleet import CATALOGUE_HALF_GAP, Case, scattered_size
 
 #: Severity shares of friction (of the rated torque) and backlash (of the catalogue gap).
 FRICTION_SHARES = {"low": 0.025, "moderate": 0.05, "high": 0.10}
@@ -83,6 +83,9 @@ class SerialSuite:
     #: The response sensors: the spec's accelerometers, the controller's own signals
     #: (``enc_``, ``vel_``, ``tau_<joint>`` of every joint), or both.
     response_set: str = "accelerometers"
+    #: Relative σ of each fault visit's size around its severity's
+    #: (:func:`jointscope.sim.fleet.scattered_size`).
+    size_scatter: float = 0.0
 
     def __post_init__(self) -> None:
         robot = self.robot
@@ -102,6 +105,8 @@ class SerialSuite:
                               f"{self.response_set!r}")
         if self.n_robots < 1 or self.n_baseline < 2 or self.n_holdout < 0:
             raise ConfigError("a suite needs at least 1 robot and 2 baseline visits")
+        if not 0.0 <= self.size_scatter <= 1.0:
+            raise ConfigError(f"size_scatter is a relative σ in [0, 1], got {self.size_scatter}")
 
     # -- the model -----------------------------------------------------------------------
 
@@ -187,6 +192,8 @@ class SerialSuite:
                    for fault, levels in self.severities.items()
                    for sev, share in levels.items()])
             for session, (role, fault, sev, value) in enumerate(conditions):
+                if role == "fault":
+                    value = scattered_size(value, self.size_scatter, self.seed, r, session)
                 for e, excited in enumerate(self.excitations):
                     seed = int(np.random.default_rng([self.seed, r, session, e]).integers(2**31))
                     out.append(Case(r, excited, role, session, fault, sev, value, seed))

@@ -497,13 +497,15 @@ def run_serial(suite, *, workers: int | None = None,
 def kept_path(suite):
     """Where :func:`run_serial` keeps a fleet's analysed tests (FRFs and coherence per
     test): ``<tmp>/jointscope-bench/<model>-<seed>-<robots>.npz`` (``…-controller.npz``,
-    ``…-both.npz`` for the other sensor sets), for studies of the same fleet without
-    simulating it again (:func:`load_kept`)."""
+    ``…-both.npz`` for the other sensor sets, ``…-sizes0.2.npz`` with scattered sizes),
+    for studies of the same fleet without simulating it again (:func:`load_kept`)."""
     import tempfile
     from pathlib import Path
 
     sensors = getattr(suite, "response_set", "accelerometers")
     tail = "" if sensors == "accelerometers" else f"-{sensors}"
+    if suite.size_scatter > 0:
+        tail += f"-sizes{suite.size_scatter:g}"
     return (Path(tempfile.gettempdir()) / "jointscope-bench"
             / f"{suite.model}-{suite.seed}-{suite.n_robots}{tail}.npz")
 
