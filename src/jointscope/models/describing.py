@@ -135,6 +135,56 @@ def backlash_df(amplitude: np.ndarray, half_gap: float, slope: float = 1.0) -> n
     return np.where(d < A, N, 0.0 + 0.0j)
 
 
+def backlash_sdof_frf(
+    f: np.ndarray,
+    fn: float,
+    zeta: float,
+    m: float,
+    force: float,
+    half_gap: float,
+    form: str = "inertance",
+) -> np.ndarray:
+    """Describing-function FRF of m(ẍ + 2ζωₙẋ) + m ωₙ² N(A)·x = F sin ωt: the spring acts
+    through a friction-controlled play of half-width δ (:func:`backlash_df`).
+
+    The amplitude at each line solves |m ωₙ² N(A) − mω² + jωc|·A = F by a relaxed
+    fixed-point iteration, continued from the line below (an upward sweep: where the
+    softening makes the response two-valued, the branch a sweep from below follows).
+
+    Parameters
+    ----------
+    f : array_like, shape (n_freq,)
+        Frequencies [Hz], increasing.
+    fn, zeta, m : float
+        Natural frequency [Hz] and viscous damping ratio of the engaged system, mass [kg].
+    force : float
+        Forcing amplitude F [N].
+    half_gap : float
+        δ [m]; 0 gives the linear FRF.
+    form : {"inertance", "mobility", "receptance"}
+
+    Returns
+    -------
+    ndarray, complex, shape (n_freq,)
+    """
+    f = np.asarray(f, dtype=float)
+    k = m * (2 * np.pi * fn) ** 2
+    c = 2 * zeta * m * 2 * np.pi * fn
+    receptance = np.zeros(f.shape, dtype=complex)
+    amp = force / k
+    for i, w in enumerate(2 * np.pi * f):
+        x = force / (k - m * w**2 + 1j * w * c)
+        for _ in range(2000):
+            n = backlash_df(np.array([max(amp, 1e-300)]), half_gap)[0] if half_gap > 0 else 1.0
+            x = force / (k * n - m * w**2 + 1j * w * c)
+            if abs(abs(x) - amp) <= 1e-12 * abs(x):
+                break
+            amp = 0.5 * amp + 0.5 * abs(x)
+        amp = abs(x)
+        receptance[i] = x / force
+    return convert_form(f, receptance, "receptance", form)
+
+
 def coulomb_friction_fit(
     f: np.ndarray,
     G: np.ndarray,

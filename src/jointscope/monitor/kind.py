@@ -25,6 +25,13 @@ not have; it is not used. Evaluated on the two-link twin's and the UR5's and Pan
 fleets (docs/validation.md, ``benchmarks/kind_rule.py``): right in 80 %, 68 % and 39 % of
 the fault visits — far weaker than a model's signature library, and on the Panda no better
 than chance. The engine does not use it (a robot without a library gets no kind).
+
+A second rule, :func:`hilbert_kind`, reads the same two shapes in the change of the Hilbert
+mismatch ln|H/G| instead of the FRF — the nonlinear part alone, where the describing
+functions predict an odd (shifted) distortion for a gap and an even one for friction. It
+holds on those models and on the two-link twin (93 % right), but not on the UR5 (57 %, a
+2-robot fleet: its many modes' mismatch changes take either sign for either fault;
+``benchmarks/kind_hilbert.py``, validation.md). Not used by the engine either.
 """
 
 from __future__ import annotations
@@ -119,3 +126,126 @@ def physics_kind(f: np.ndarray, frf: np.ndarray, log_mag_mean: np.ndarray,
     shift, damping, gain = np.linalg.lstsq(A, b, rcond=None)[0]
     kind = "backlash" if shift < -threshold else "friction"
     return PhysicsKind(kind, float(shift), float(damping), float(gain), used)
+
+
+# -- the Hilbert rule --------------------------------------------------------------------
+
+#: The fitted shift of the Hilbert mismatch's change [Δ ln f], summed over the visit's
+#: tests, above which a change is called backlash: 1.5 × the healthy scatter of one test's
+#: shift (≈ 0.002 on the two-link twin and the UR5; benchmarks/kind_hilbert.py).
+HILBERT_SHIFT_THRESHOLD = 0.003
+
+
+@dataclass(frozen=True)
+class HilbertKind:
+    """The kind of a change by the Hilbert rule.
+
+    Attributes
+    ----------
+    kind : {"friction", "backlash"}
+    shift : float
+        The odd part of the change of ln|H/G| against the baseline, as a frequency shift
+        Δ ln f of the baseline's resonances, summed over the visit's tests (positive: the
+        transform's resonances sit above the FRF's — a stiffness that grows with amplitude).
+    damping : float
+        Its even part, as a relative damping change Δ ln ζ, summed likewise.
+    lines : int
+        Lines the fits used (over all sensors and tests).
+    tests : int
+        Tests of the visit that had enough lines.
+    """
+
+    kind: str
+    shift: float
+    damping: float
+    lines: int
+    tests: int
+
+    def to_dict(self) -> dict:
+        return {"method": "hilbert", "kind": self.kind, "shift": self.shift,
+                "damping": self.damping, "lines": self.lines, "tests": self.tests}
+
+    @classmethod
+    def from_dict(cls, d) -> HilbertKind:
+        return cls(kind=str(d["kind"]), shift=float(d["shift"]), damping=float(d["damping"]),
+                   lines=int(d["lines"]), tests=int(d["tests"]))
+
+
+def mismatch_change_shape(f: np.ndarray, frf: np.ndarray, htf: np.ndarray,
+                          log_mag_mean: np.ndarray, log_ratio_mean: np.ndarray,
+                          weight: np.ndarray) -> tuple[float, float, int] | None:
+    """The change of one test's Hilbert mismatch ln|H/G| against its baseline's mean, fitted
+    per sensor with a constant plus the baseline resonances' two first-order shapes (the
+    shift's odd one, the damping's even one; see the module text), weighted by the
+    baseline's coherence and the resonant region, shared over the sensors.
+
+    Returns
+    -------
+    (shift, damping, lines) or None
+        None if no sensor has 8 usable lines.
+    """
+    f = np.asarray(f, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.log(np.abs(htf)) - np.log(np.abs(frf)) - log_ratio_mean
+        lf = np.log(np.maximum(f, 1e-9))
+    blocks, rhs = [], []
+    for s in range(frf.shape[0]):
+        ok = (weight[s] >= MIN_COHERENCE) & (f > MIN_FREQUENCY) & np.isfinite(d[s]) \
+            & np.isfinite(log_mag_mean[s])
+        if ok.sum() < 8:
+            continue
+        lg = np.where(ok, log_mag_mean[s], np.nan)
+        mag = np.exp(np.nan_to_num(log_mag_mean[s], nan=-np.inf))
+        near = (mag / float(np.max(mag[ok]))) ** 2
+        slope = np.gradient(np.nan_to_num(lg, nan=float(np.nanmean(lg))), lf)
+        w = np.sqrt(weight[s][ok] * near[ok])
+        blocks.append((np.column_stack([-slope[ok], -near[ok]]) * w[:, None], w))
+        rhs.append(d[s][ok] * w)
+    if not blocks:
+        return None
+    n = len(blocks)
+    rows = sum(len(w) for _, w in blocks)
+    X = np.zeros((rows, 2 + n))
+    at = 0
+    for k, (shapes, w) in enumerate(blocks):
+        X[at:at + len(w), :2] = shapes
+        X[at:at + len(w), 2 + k] = w  # the sensor's own constant
+        at += len(w)
+    coef = np.linalg.lstsq(X, np.concatenate(rhs), rcond=None)[0]
+    return float(coef[0]), float(coef[1]), rows
+
+
+def hilbert_kind(tests, threshold: float = HILBERT_SHIFT_THRESHOLD) -> HilbertKind | None:
+    """Friction or backlash from how a visit's Hilbert mismatch changed.
+
+    Why the Hilbert mismatch and not the FRF: the FRF's change mixes what a fault does to
+    the linear dynamics (friction that sticks also stiffens a mode, validation.md) with
+    what it does nonlinearly; the mismatch between an FRF and its Hilbert transform is the
+    nonlinear part alone. A damping nonlinearity (Coulomb friction: 4R/(πAω)) distorts it
+    evenly about a resonance; a stiffness that depends on the amplitude (a gap: the mesh
+    stiffness grows as the amplitude outgrows the gap) skews the resonance, and the
+    transform, which assumes a linear system, puts the resonance elsewhere than the FRF —
+    an odd distortion, a shift. The describing-function models of both (tests/monitor/
+    test_kind.py) give shifts of +0.02 to +0.09 for a gap against at most +0.0014 for
+    friction up to R/F = 0.5.
+
+    Parameters
+    ----------
+    tests : iterable of (f, frf, htf, log_mag_mean, log_ratio_mean, weight)
+        The visit's tests (the located joint's and the others), each with its baseline's
+        mean ln|G|, mean ln|H/G| and mean coherence, arrays of shape (n_sensors, n_freq).
+    threshold : float
+        :data:`HILBERT_SHIFT_THRESHOLD`.
+
+    Returns
+    -------
+    HilbertKind or None
+        None if no test has a sensor with 8 usable lines.
+    """
+    fits = [r for r in (mismatch_change_shape(*t) for t in tests) if r is not None]
+    if not fits:
+        return None
+    shift = float(sum(r[0] for r in fits))
+    damping = float(sum(r[1] for r in fits))
+    return HilbertKind("backlash" if shift > threshold else "friction", shift, damping,
+                       int(sum(r[2] for r in fits)), len(fits))
