@@ -139,3 +139,27 @@ def test_the_benchmark_needs_no_database():
                          timeout=600)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_size_metrics_against_hand_results_and_null_where_undefined():
+    import json
+
+    from jointscope.workflows.detection import VisitOutcome, size_metrics
+
+    def visit(sev, truth, estimate):
+        return VisitOutcome(0, 0, "elbow_backlash", sev, "fault", 5.0, "elbow", "elbow",
+                            "backlash", True, "elbow", 0.9, ("S",), 1.0, None,
+                            size=(estimate, 0.9 * estimate, 1.1 * estimate), true_size=truth)
+
+    ss = [visit("low", 0.7, 0.8), visit("moderate", 1.5, 1.4), visit("high", 3.0, 3.6),
+          visit("high", 2.8, 3.7)]
+    m = size_metrics(ss)["backlash"]
+    assert m["spearman"] == pytest.approx(0.8)  # one swap among four (1 - 6·2/60)
+    # Moderate and high: errors 1/15, 0.2, 0.9/2.8; only 1.4 ± 10 % holds its truth.
+    assert m["median_relative_error"] == pytest.approx(0.2)
+    assert m["coverage_90"] == pytest.approx(1 / 3)
+    assert (m["visits"], m["estimated"], m["estimated_moderate_high"]) == (4, 4, 3)
+    tied = size_metrics([visit(s, t, 1.0) for s, t in (("low", 1), ("moderate", 2),
+                                                         ("high", 3))])
+    assert tied["backlash"]["spearman"] is None
+    json.dumps(tied, allow_nan=False)  # valid JSON

@@ -28,7 +28,7 @@ from jointscope.monitor.engine import (
     visit_partners,
 )
 from jointscope.monitor.quantify import size_in_unit, sizes_for
-from jointscope.monitor.results import Assessment
+from jointscope.monitor.results import Assessment, finite_or_none
 from jointscope.monitor.signatures import (
     UNMODELLED,
     SignatureLibrary,
@@ -157,8 +157,8 @@ def spearman(x: Sequence[float], y: Sequence[float]) -> float:
     """Spearman rank correlation (average ranks for ties)."""
     from scipy.stats import spearmanr
 
-    if len(x) < 3:
-        return float("nan")
+    if len(x) < 3 or len(set(x)) < 2 or len(set(y)) < 2:
+        return float("nan")  # undefined: fewer than three points or one side constant
     return float(spearmanr(x, y).statistic)
 
 
@@ -325,8 +325,9 @@ def size_metrics(ss: Sequence[VisitOutcome],
         out[kind] = {
             "visits": len(mine), "estimated": len(sized),
             "estimated_moderate_high": len(strong),
-            "spearman": spearman([x.true_size for x in sized], [x.size[0] for x in sized])
-            if len(sized) >= 3 else None,
+            # None, not NaN (invalid JSON), where it is undefined: estimates all equal.
+            "spearman": finite_or_none(spearman([x.true_size for x in sized],
+                                                [x.size[0] for x in sized])),
             "median_relative_error": float(np.median(rel)) if rel else None,
             "coverage_90": float(np.mean(covered)) if covered else None,
         }
