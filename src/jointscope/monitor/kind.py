@@ -77,6 +77,22 @@ class PhysicsKind:
                 "damping": self.damping, "gain": self.gain, "lines": self.lines}
 
 
+def _resonance_shapes(f: np.ndarray, log_f: np.ndarray, change: np.ndarray,
+                      log_mag_mean: np.ndarray, weight: np.ndarray):
+    """One sensor's usable lines and its baseline's two first-order shapes: the slope
+    ∂ln|G|/∂ln f (a shift's) and the resonant region (|G|/|G_peak|)² (a damping change's,
+    and the fit's weight). None with fewer than 8 usable lines."""
+    ok = (weight >= MIN_COHERENCE) & (f > MIN_FREQUENCY) & np.isfinite(change) \
+        & np.isfinite(log_mag_mean)
+    if ok.sum() < 8:
+        return None
+    lg = np.where(ok, log_mag_mean, np.nan)
+    mag = np.exp(np.nan_to_num(log_mag_mean, nan=-np.inf))
+    near = (mag / float(np.max(mag[ok]))) ** 2
+    slope = np.gradient(np.nan_to_num(lg, nan=float(np.nanmean(lg))), log_f)
+    return ok, slope, near
+
+
 def physics_kind(f: np.ndarray, frf: np.ndarray, log_mag_mean: np.ndarray,
                  weight: np.ndarray, threshold: float = SHIFT_THRESHOLD
                  ) -> PhysicsKind | None:
@@ -107,15 +123,10 @@ def physics_kind(f: np.ndarray, frf: np.ndarray, log_mag_mean: np.ndarray,
     b = np.zeros(3)
     used = 0
     for s in range(frf.shape[0]):
-        ok = (weight[s] >= MIN_COHERENCE) & (f > MIN_FREQUENCY) & np.isfinite(d[s]) \
-            & np.isfinite(log_mag_mean[s])
-        if ok.sum() < 8:
+        shapes = _resonance_shapes(f, lf, d[s], log_mag_mean[s], weight[s])
+        if shapes is None:
             continue
-        lg = np.where(ok, log_mag_mean[s], np.nan)
-        mag = np.exp(np.nan_to_num(log_mag_mean[s], nan=-np.inf))
-        peak = float(np.max(mag[ok]))
-        slope = np.gradient(np.nan_to_num(lg, nan=float(np.nanmean(lg))), lf)
-        near = (mag / peak) ** 2
+        ok, slope, near = shapes
         X = np.stack([-slope, -near, np.ones_like(f)])  # Δ, ε, gain
         w = np.where(ok, weight[s] * near, 0.0)
         A += (X * w) @ X.T
@@ -190,14 +201,10 @@ def mismatch_change_shape(f: np.ndarray, frf: np.ndarray, htf: np.ndarray,
         lf = np.log(np.maximum(f, 1e-9))
     blocks, rhs = [], []
     for s in range(frf.shape[0]):
-        ok = (weight[s] >= MIN_COHERENCE) & (f > MIN_FREQUENCY) & np.isfinite(d[s]) \
-            & np.isfinite(log_mag_mean[s])
-        if ok.sum() < 8:
+        shapes = _resonance_shapes(f, lf, d[s], log_mag_mean[s], weight[s])
+        if shapes is None:
             continue
-        lg = np.where(ok, log_mag_mean[s], np.nan)
-        mag = np.exp(np.nan_to_num(log_mag_mean[s], nan=-np.inf))
-        near = (mag / float(np.max(mag[ok]))) ** 2
-        slope = np.gradient(np.nan_to_num(lg, nan=float(np.nanmean(lg))), lf)
+        ok, slope, near = shapes
         w = np.sqrt(weight[s][ok] * near[ok])
         blocks.append((np.column_stack([-slope[ok], -near[ok]]) * w[:, None], w))
         rhs.append(d[s][ok] * w)
