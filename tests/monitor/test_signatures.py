@@ -51,6 +51,45 @@ def test_library_classifies_by_pattern_not_size_and_round_trips():
     assert np.linalg.norm(session_vector({"elbow": np.ones(4)}, ["shoulder", "elbow"])) == 1.0
 
 
+def test_prototypes_per_severity_recognise_a_pattern_that_turns_with_size():
+    """Class "gap": one pattern when small, another when large; "rub": a third pattern in
+    between. One centroid per class lies between the gap's two patterns, nearer "rub" than
+    either: a large gap is called rub. With a prototype per severity it is a gap."""
+    e = np.eye(4)
+    small, large = e[0], e[1]
+    rub = 0.62 * e[0] + 0.78 * e[1]  # nearer the gap's mean direction than it is itself
+    sessions = [("gap", "j", "backlash", {"x": small}, "low"),
+                ("gap", "j", "backlash", {"x": large}, "high"),
+                ("rub", "j", "friction", {"x": rub}, "low"),
+                ("rub", "j", "friction", {"x": rub}, "high")]
+    plain = build_library("m", ["A"], ["x"], [s[:4] for s in sessions], edges=(0, 1, 2, 3, 4))
+    assert plain.prototypes is None and plain.classify({"x": 5 * large}).fault == "rub"
+    lib = build_library("m", ["A"], ["x"], [s[:4] for s in sessions], edges=(0, 1, 2, 3, 4),
+                        severities=[s[4] for s in sessions])
+    assert lib.prototype_faults == ("gap", "gap", "rub", "rub")
+    d = lib.classify({"x": 5 * large})
+    assert (d.fault, d.kind) == ("gap", "backlash") and d.similarity == pytest.approx(1.0)
+    assert d.similarities["rub"] == pytest.approx(0.78 / np.hypot(0.62, 0.78))
+    np.testing.assert_array_equal(lib.centroids, plain.centroids)  # sizes project on these
+    again = SignatureLibrary.from_bytes(lib.to_bytes())
+    np.testing.assert_array_equal(again.prototypes, lib.prototypes)
+    assert again.prototype_faults == lib.prototype_faults
+    assert again.classify({"x": large}).fault == "gap"
+    assert SignatureLibrary.from_bytes(plain.to_bytes()).prototypes is None
+
+
+def test_a_library_whose_prototypes_do_not_match_its_classes_is_refused():
+    import dataclasses
+
+    sessions = [("a", "j", "friction", {"x": np.ones(4)}), ("b", "j", "backlash",
+                                                              {"x": -np.ones(4)})]
+    lib = build_library("m", ["A"], ["x"], sessions, edges=(0, 1, 2, 3, 4),
+                        severities=["low", "low"])
+    bad = dataclasses.replace(lib, prototype_faults=("a", "c"))
+    with pytest.raises(ValueError, match="prototypes"):
+        SignatureLibrary.from_bytes(bad.to_bytes())
+
+
 def test_the_shipped_twin_library_is_there_and_complete():
     lib = builtin_library("twin-2link")
     assert lib is not None

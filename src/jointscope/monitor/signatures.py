@@ -177,6 +177,15 @@ class SignatureLibrary:
     sizes : SizeModel, optional
         The size relations fitted on these centroids (:mod:`jointscope.monitor.quantify`):
         they hold only with them, so they travel in the same file.
+    prototypes : ndarray, shape (n_prototypes, n_features), optional
+        Unit centroids of each class per training severity; with them a visit is compared
+        with every prototype and a class's similarity is its nearest prototype's. Why: a
+        fault's change pattern can turn with its size (a large gap at the UR5's last joint
+        changes the FRFs as friction there does, a small one does not), and one centroid
+        over all sizes then sits between the patterns. None: the centroids alone (files
+        made before 2026-12-22).
+    prototype_faults : tuple of str
+        The class of each prototype.
     """
 
     model: str
@@ -189,6 +198,8 @@ class SignatureLibrary:
     centroids: np.ndarray
     n_sessions: int
     sizes: SizeModel | None = None
+    prototypes: np.ndarray | None = None
+    prototype_faults: tuple[str, ...] = ()
 
     def classify(self, features: Mapping[str, np.ndarray]) -> Diagnosis:
         """Diagnose a session from its per-excitation feature vectors (``{excited joint:
@@ -199,10 +210,14 @@ class SignatureLibrary:
         n = self.centroids.shape[1] // len(self.excitations)
         cols = np.concatenate([np.arange(i * n, (i + 1) * n)
                                for i, e in enumerate(self.excitations) if e in features])
-        c = self.centroids[:, cols]
-        c = c / np.maximum(np.linalg.norm(c, axis=1, keepdims=True), 1e-12)
         v = session_vector({e: features[e] for e in present}, present)
-        sims = c @ v
+        if self.prototypes is None:
+            sims = _unit_rows(self.centroids[:, cols]) @ v
+        else:  # a class is as near as its nearest prototype
+            each = _unit_rows(self.prototypes[:, cols]) @ v
+            owner = np.array([self.faults.index(f) for f in self.prototype_faults])
+            sims = np.full(len(self.faults), -np.inf)
+            np.maximum.at(sims, owner, each)
         order = np.argsort(sims)[::-1]
         best = int(order[0])
         margin = float(sims[best] - sims[order[1]]) if sims.size > 1 else float(sims[best])
@@ -219,8 +234,12 @@ class SignatureLibrary:
                 "kinds": self.kinds, "n_sessions": self.n_sessions}
         if self.sizes is not None:
             meta["sizes"] = json.loads(self.sizes.to_json())
+        arrays = {"centroids": self.centroids}
+        if self.prototypes is not None:
+            meta["prototype_faults"] = self.prototype_faults
+            arrays["prototypes"] = self.prototypes
         buf = _io.BytesIO()
-        np.savez_compressed(buf, centroids=self.centroids, meta=np.array(json.dumps(meta)))
+        np.savez_compressed(buf, meta=np.array(json.dumps(meta)), **arrays)
         return buf.getvalue()
 
     @classmethod
@@ -228,6 +247,13 @@ class SignatureLibrary:
         with np.load(_io.BytesIO(data), allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             centroids = z["centroids"]
+            prototypes = z["prototypes"] if "prototypes" in z.files else None
+        owners = tuple(meta.get("prototype_faults") or ())
+        if prototypes is not None and (
+                prototypes.ndim != 2 or prototypes.shape[0] != len(owners)
+                or prototypes.shape[1] != centroids.shape[1]
+                or not set(owners) <= set(meta["faults"])):
+            raise ValueError("its prototypes do not match its classes")
         sizes = None
         if meta.get("sizes") is not None:
             from jointscope.monitor.quantify import SizeModel
@@ -237,34 +263,51 @@ class SignatureLibrary:
                    excitations=tuple(meta["excitations"]), edges=tuple(meta["edges"]),
                    faults=tuple(meta["faults"]), joints=tuple(meta["joints"]),
                    kinds=tuple(meta["kinds"]), centroids=centroids,
-                   n_sessions=int(meta["n_sessions"]), sizes=sizes)
+                   n_sessions=int(meta["n_sessions"]), sizes=sizes, prototypes=prototypes,
+                   prototype_faults=owners if prototypes is not None else ())
 
     def save(self, path: str | Path) -> None:
         Path(path).write_bytes(self.to_bytes())
 
 
+def _unit_rows(a: np.ndarray) -> np.ndarray:
+    return a / np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-12)
+
+
 def build_library(model: str, sensors: Sequence[str], excitations: Sequence[str],
                   sessions: Sequence[tuple[str, str, str, Mapping[str, np.ndarray]]],
-                  edges: Sequence[float] = DEFAULT_EDGES) -> SignatureLibrary:
+                  edges: Sequence[float] = DEFAULT_EDGES,
+                  severities: Sequence[str] | None = None) -> SignatureLibrary:
     """Average the unit session vectors of labelled faulty sessions into unit centroids.
 
     Parameters
     ----------
     sessions : sequence of (fault, joint, kind, {excited joint: features})
+    severities : sequence of str, optional
+        Each session's severity label: the library then also holds a prototype per class
+        and severity (:class:`SignatureLibrary`).
     """
     classes: dict[str, list] = {}
     labels: dict[str, tuple[str, str]] = {}
-    for fault, joint, kind, feats in sessions:
-        classes.setdefault(fault, []).append(session_vector(feats, excitations))
+    by_severity: dict[tuple[str, str], list] = {}
+    for i, (fault, joint, kind, feats) in enumerate(sessions):
+        v = session_vector(feats, excitations)
+        classes.setdefault(fault, []).append(v)
         labels[fault] = (joint, kind)
+        if severities is not None:
+            by_severity.setdefault((fault, severities[i]), []).append(v)
     faults = tuple(sorted(classes))
-    c = np.stack([np.mean(classes[k], axis=0) for k in faults])
-    c /= np.linalg.norm(c, axis=1, keepdims=True)
+    c = _unit_rows(np.stack([np.mean(classes[k], axis=0) for k in faults]))
+    keys = sorted(by_severity)
+    prototypes = (_unit_rows(np.stack([np.mean(by_severity[k], axis=0) for k in keys]))
+                  if keys else None)
     return SignatureLibrary(model=model, sensors=tuple(sensors), excitations=tuple(excitations),
                             edges=tuple(float(e) for e in edges), faults=faults,
                             joints=tuple(labels[k][0] for k in faults),
                             kinds=tuple(labels[k][1] for k in faults), centroids=c,
-                            n_sessions=min(len(v) for v in classes.values()))
+                            n_sessions=min(len(v) for v in classes.values()),
+                            prototypes=prototypes,
+                            prototype_faults=tuple(k[0] for k in keys))
 
 
 #: A robot model name with no shipped library: the twin registered as a robot jointscope
@@ -429,6 +472,8 @@ class TrainingVisit:
         The fault as the suite adds it: Coulomb torque [N·m] or added half-gap [rad].
     features : mapping of str to ndarray
         ``{excited joint: change_features(...)}``.
+    severity : str
+        The suite's severity label ("low", "moderate", "high").
     """
 
     robot: int
@@ -437,6 +482,7 @@ class TrainingVisit:
     kind: str
     value: float
     features: Mapping[str, np.ndarray]
+    severity: str = ""
 
 
 def training_visits(suite, *, workers: int | None = None,
@@ -468,24 +514,27 @@ def training_visits(suite, *, workers: int | None = None,
                                     baselines[(case.robot, e)], edges)
                  for e in suite.excitations}
         visits.append(TrainingVisit(case.robot, case.fault, suite.fault_joint(case.fault),
-                                    suite.fault_kind(case.fault), case.value, feats))
+                                    suite.fault_kind(case.fault), case.value, feats,
+                                    case.severity))
     return visits
 
 
 def train_library(suite=None, *, workers: int | None = None,
                   on_test: Callable[[int, int], None] | None = None,
-                  sizes: bool = False) -> SignatureLibrary:
+                  sizes: bool = False, by_severity: bool = False) -> SignatureLibrary:
     """Simulate a training fleet of the twin and make the signature library of its faults.
 
     Every faulty visit's change features (all its excitations) go into its class's
-    centroid. With ``sizes``, the library also carries the size relations fitted on the same
+    centroid (with ``by_severity`` also into its class's prototype of that severity). With
+    ``sizes``, the library also carries the size relations fitted on the same
     visits (:func:`jointscope.monitor.quantify.fit_sizes`; the suite gives each joint's
     rated torque). Default fleet: :func:`training_suite`.
     """
     suite = suite or training_suite()
     visits = training_visits(suite, workers=workers, on_test=on_test)
     lib = build_library(suite.model, suite.sensors, suite.excitations,
-                        [(v.fault, v.joint, v.kind, v.features) for v in visits])
+                        [(v.fault, v.joint, v.kind, v.features) for v in visits],
+                        severities=[v.severity for v in visits] if by_severity else None)
     if sizes:
         from jointscope.monitor.quantify import fit_sizes
 
