@@ -521,7 +521,7 @@ def training_visits(suite, *, workers: int | None = None,
 
 def train_library(suite=None, *, workers: int | None = None,
                   on_test: Callable[[int, int], None] | None = None,
-                  sizes: bool = False, by_severity: bool = False) -> SignatureLibrary:
+                  sizes: bool = False, by_severity: bool = True) -> SignatureLibrary:
     """Simulate a training fleet of the twin and make the signature library of its faults.
 
     Every faulty visit's change features (all its excitations) go into its class's
