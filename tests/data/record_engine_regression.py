@@ -3,8 +3,10 @@ without the twin's signature library) as the regression fixture engine_regressio
 
     python tests/data/record_engine_regression.py tests/data/engine_regression.json
 
-Re-record only when a change of the engine's rules is meant to change its decisions, and say
-in the commit which decisions changed and why (tests/monitor/test_engine_regression.py).
+Re-record only when a change of the engine's rules is meant to change its decisions, or on a
+machine whose floating point differs from the recording machine's (``platform_probe``
+differs: the decisions are then reproduced only there), and say in the commit which
+decisions changed and why (tests/monitor/test_engine_regression.py).
 """
 
 import dataclasses
@@ -13,6 +15,10 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from tests.helpers import platform_probe
 
 from jointscope.workflows.demo import run_demo
 from jointscope.workflows.detection import Suite, run
@@ -37,7 +43,7 @@ def slim(a):
 def main(path: str) -> None:
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
                             check=False).stdout.strip()
-    out = {"commit": commit}
+    out = {"commit": commit, "platform_probe": platform_probe()}
     for name, model_free in (("reduced", False), ("reduced_model_free", True)):
         suite = dataclasses.replace(Suite.reduced(), model_free=model_free)
         out[name] = [{"robot_id": r.case.robot_id, "excited": r.case.excited,

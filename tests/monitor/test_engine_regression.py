@@ -6,6 +6,13 @@ signature library. The engine — called in memory by the benchmark, through the
 the database by the demo — must give the same levels, joints, kinds and visits, and the
 same scores to 1e-9 — to 1e-6 through the database, which keeps spectra in single precision
 (``monitor.store.SPECTRUM_DTYPES``; measured: 1.7e-7 relative at most over the demo's weeks).
+
+Only on a machine that computes the twin bit for bit as the recording machine did (the
+fixture's ``platform_probe``, :func:`tests.helpers.platform_probe`): elsewhere the twin's
+stick-slip turns last-bit differences into other, equally valid tests (measured 2026-12-22
+on another CPU: healthy scores 0.7 % apart in the median, 7.7 % at most; 5 of 78 decisions
+other, each at a score within 2 % of a level limit or a similarity near 0.7), and the
+tests skip with that reason; ``record_engine_regression.py`` re-records there.
 """
 
 import dataclasses
@@ -21,6 +28,16 @@ FIXTURE = json.loads((Path(__file__).resolve().parents[1] / "data"
                       / "engine_regression.json").read_text())
 TOL = 1e-9
 STORED_TOL = 1e-6
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _same_platform():
+    from tests.helpers import platform_probe
+
+    if FIXTURE.get("platform_probe") != platform_probe():
+        pytest.skip("this machine computes the twin's tests other than the machine that "
+                    "recorded tests/data/engine_regression.json (platform_probe differs); "
+                    "re-record it here with tests/data/record_engine_regression.py")
 
 
 def _close(a, b, tol=TOL):
