@@ -1,0 +1,102 @@
+"""Benchmark: a signature library's diagnoses on a kept benchmark fleet, without simulating.
+
+``jointscope bench detection --model M`` (or ``--spec``) keeps its fleet's FRFs and coherence
+(``workflows.detection.kept_path``). This reads such a file, builds each robot's baseline of
+each excited joint from its baseline visits as the engine does (mean and pooled scatter of
+ln|G|, mean coherence), takes every fault visit's change features over all its tests and
+classifies them with each library given — a diagnosis counts only if recognised (similarity
+≥ 0.7), as in the benchmark. What the benchmark's joint and kind columns would be for another
+library of the model, in seconds instead of the fleet's simulation (the diagnosis does not
+depend on the score; a joint is named only for visits that alert, so this equals the
+benchmark's columns wherever every visit is detected).
+
+Run:  python benchmarks/library_on_kept.py KEPT.npz LIBRARY.npz [LIBRARY.npz ...] [--json OUT]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from jointscope.monitor.baseline import build_baseline
+from jointscope.monitor.signatures import change_features, read_library
+from jointscope.workflows.detection import load_kept
+
+
+def fault_visits(path, library) -> dict:
+    """{(robot, fault, severity): {excited joint: change features}} of a kept fleet."""
+    cases, sensors, by = load_kept(path)
+    order = [sensors.index(s) for s in library.sensors]
+    rows: dict[str, list] = {j: [] for j in by}
+    for c in cases:
+        rows[c.excited].append(c)
+    baselines, features = {}, {}
+    for joint, (f, G, C) in by.items():
+        f = np.asarray(f, dtype=float)
+        G = G[:, order].astype(complex)
+        C = C[:, order].astype(float)
+        mine = rows[joint]
+        for robot in sorted({c.robot for c in mine}):
+            idx = [k for k, c in enumerate(mine) if c.robot == robot and c.role == "baseline"]
+            n = len(idx)
+            baselines[(robot, joint)] = build_baseline(
+                library.sensors, ["none"], np.zeros((n, len(order), 1)), G[idx], G[idx],
+                C[idx])
+        for k, c in enumerate(mine):
+            if c.role == "fault":
+                features.setdefault((c.robot, c.fault, c.severity), {})[joint] = \
+                    change_features(f, G[k], C[k], baselines[(c.robot, joint)],
+                                    library.edges)
+    return features
+
+
+def evaluate(path, library_path) -> dict:
+    lib = read_library(library_path)
+    visits = fault_visits(path, lib)
+    rows = []
+    for (robot, fault, severity), feats in sorted(visits.items()):
+        d = lib.classify(feats)
+        joint, kind = fault.rsplit("_", 1)
+        rows.append({"robot": robot, "fault": fault, "severity": severity,
+                     "joint_right": bool(d.recognised and d.joint == joint),
+                     "kind_right": bool(d.recognised and d.kind == kind),
+                     "called": d.fault if d.recognised else None,
+                     "similarity": d.similarity})
+    strong = [r for r in rows if r["severity"] in ("moderate", "high")]
+
+    def share(key, sel):
+        return float(np.mean([r[key] for r in sel])) if sel else None
+
+    faults = sorted({r["fault"] for r in rows})
+    return {"library": str(library_path), "prototypes": lib.prototypes is not None,
+            "visits": len(rows), "joint_right_moderate_high": share("joint_right", strong),
+            "kind_right_moderate_high": share("kind_right", strong),
+            "by_fault": {f: {s: {"joint": share("joint_right", sel), "kind": share(
+                "kind_right", sel)} for s in ("low", "moderate", "high")
+                if (sel := [r for r in rows if r["fault"] == f and r["severity"] == s])}
+                for f in faults}}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("kept", type=Path)
+    ap.add_argument("libraries", type=Path, nargs="+")
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args()
+    out = [evaluate(args.kept, lib) for lib in args.libraries]
+    for r in out:
+        print(f"{r['library']} ({'prototypes' if r['prototypes'] else 'centroids'}): joint "
+              f"right {r['joint_right_moderate_high']:.1%}, kind right "
+              f"{r['kind_right_moderate_high']:.1%} of the moderate and high visits")
+        for fault, e in r["by_fault"].items():
+            cells = " ".join(f"{s} {v['joint']:.0%}/{v['kind']:.0%}" for s, v in e.items())
+            print(f"  {fault}: {cells}")
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
