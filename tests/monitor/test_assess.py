@@ -86,10 +86,20 @@ def test_locate_common_names_the_joint_whose_own_test_changed_every_sensor_alike
     assert locate_common(joints, shoulder, limits).confidence == pytest.approx(1 - 0.08 / 0.81)
     assert brief(elbow) == ("elbow", False, {"shoulder"})
     assert brief(payload) == (None, True, {"shoulder", "elbow"})
-    # A test that hardly changed carries no evidence; a visit below the alert limit names
-    # no joint; one joint's test alone cannot rule out every joint.
-    quiet = {"shoulder": E(0.05, 1.1), "elbow": E(0.8, 4.0)}
+    # A test that hardly changed, and not alike, carries no evidence; a visit below the
+    # alert limit names no joint; one joint's test alone cannot rule out every joint.
+    quiet = {"shoulder": E(0.7, 1.1), "elbow": E(0.8, 4.0)}
     assert brief(quiet) == (None, False, {"elbow"})
+    # But a test that hardly changed yet changed every sensor alike, which noise does not
+    # do, names its joint where the visit's tests that changed much changed unlike: the
+    # Panda's joint 4 backlash (kept benchmark fleet), its gap opening under joint 2's sweep.
+    panda = {"j1": E(0.74, 1.0), "j2": E(0.50, 3.7), "j3": E(0.83, 1.0), "j4": E(0.42, 1.4),
+             "j5": E(0.87, 1.2), "j6": E(0.72, 1.0), "j7": E(0.77, 1.0)}
+    loc = locate_common(list(panda), panda, limits, n_sensors=7)
+    assert (loc.joint, set(loc.excluded)) == ("j4", {"j2"})
+    assert loc.confidence == pytest.approx(1 - 0.42 / 0.50)
+    alike_quiet = {"shoulder": E(0.05, 1.1), "elbow": E(0.8, 4.0)}
+    assert brief(alike_quiet) == ("shoulder", False, {"elbow"})
     weak = {"shoulder": E(0.69, 4.5), "elbow": E(0.16, 2.9)}
     assert brief(weak)[0] == "elbow"
     below = {"shoulder": E(0.1, 2.9), "elbow": E(0.8, 2.0)}

@@ -455,9 +455,12 @@ def locate_common(joint_order: Sequence[str], common: Mapping[str, _Evidence],
     joint, and each sensor differently in the others. If the visit reaches the alert limit,
     then of its tests that changed significantly (score at least ``limits.min_jump``) the
     one with the smallest common_change ratio names its excited joint if the ratio is at
-    most ``limits.common_change``. Clearing a joint takes more: its test must have changed
-    beyond the alert limit, since noise alone gives a test of score s a ratio of about
-    0.87/s and a weak common change looks unlike.
+    most ``limits.common_change``. Where none of those is alike, a test that changed less
+    but alike names its joint (the smallest ratio at most the limit, of the tests not
+    cleared): a fault whose own test hardly moves can change another joint's test much,
+    and unlike. Clearing a joint takes more: its test must have changed beyond the alert
+    limit, since noise alone gives a test of score s a ratio of about 0.87/s and a weak
+    common change looks unlike.
 
     Parameters
     ----------
@@ -484,12 +487,20 @@ def locate_common(joint_order: Sequence[str], common: Mapping[str, _Evidence],
     if not common or max(scores.values()) < limits.alert:
         return CommonLocation(None, 0.0, frozenset(), False)
     changed = {j: r for j, r in ratios.items() if scores[j] >= limits.min_jump}
-    if not changed:
+    alike = {j: r for j, r in changed.items() if r <= limits.common_change}
+    pool = changed
+    if not alike:
+        # The faulty drive's own test may hardly change — a gap its own sweep keeps closed
+        # opens under the torque another joint's sweep puts through it — yet change every
+        # sensor alike, which noise seldom does (1 of 900 healthy UR5 tests at most 0.45);
+        # the test that changed much then changed unlike (method.md §8).
+        alike = {j: r for j, r in ratios.items()
+                 if j not in excluded and scores[j] > 0 and r <= limits.common_change}
+        pool = ratios
+    if not alike:
         return nothing
-    ranked = sorted(changed, key=changed.get)
-    best = ranked[0]
-    if changed[best] > limits.common_change:
-        return nothing
-    ref = changed[ranked[1]] if len(ranked) > 1 else np.sqrt(1 - 1 / max(n_sensors, 2))
-    confidence = float(np.clip(1 - changed[best] / max(ref, 1e-9), 0, 1))
+    best = min(alike, key=alike.get)
+    others = sorted(r for j, r in pool.items() if j != best)
+    ref = others[0] if others else np.sqrt(1 - 1 / max(n_sensors, 2))
+    confidence = float(np.clip(1 - alike[best] / max(ref, 1e-9), 0, 1))
     return CommonLocation(best, confidence, excluded, False)
