@@ -114,3 +114,29 @@ def test_a_baseline_of_a_subset_of_its_sensors():
     np.testing.assert_array_equal(sub.centre, b.centre[[2, 0]])
     with pytest.raises(ValueError, match="no sensors d"):
         b.select(["d"])
+
+
+def test_a_tests_score_leaves_out_the_excited_joints_own_encoder_and_velocity():
+    from jointscope.monitor.baseline import Scores
+    from jointscope.monitor.engine import scored_rows
+    from jointscope.sim.twin import twin_robot_spec
+
+    spec = twin_robot_spec("r", sensors="both")
+    sensors = [s.name for s in spec.sensors_in_chain_order()]
+    rows = scored_rows(spec, sensors, "elbow")
+    left_out = sorted(set(sensors) - {sensors[i] for i in rows})
+    assert left_out == ["enc_elbow", "vel_elbow"]
+    assert {sensors[i] for i in scored_rows(spec, sensors, "shoulder")} == \
+        set(sensors) - {"enc_shoulder", "vel_shoulder"}
+    # Their healthy scores sit near 0.35 (the loop makes them track the command): averaged
+    # in they would pull the score of a change elsewhere down.
+    frf = np.array([0.35 if n in left_out else 3.0 for n in sensors])
+    scores = Scores(frf=frf, htf=frf, indicators=frf, worst_indicator=("x",) * len(frf))
+    assert scores.overall_of(rows) == pytest.approx(3.0)
+    assert scores.overall < 3.0
+    assert scores.overall_of(None) == scores.overall
+    # A robot whose only signals are the excited joint's encoder and velocity keeps them.
+    two = [n for n in sensors if n in ("enc_elbow", "vel_elbow")]
+    assert scored_rows(spec, two, "elbow") == [0, 1]
+    # Link sensors always count.
+    assert scored_rows(spec, ["A", "B", "C", "D"], "elbow") == [0, 1, 2, 3]

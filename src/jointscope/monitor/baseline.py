@@ -201,7 +201,13 @@ class Scores:
         the chain; the scalar indicators' z-scores are reported only (with 5 baseline tests
         their MAD is far below their scatter).
         """
-        finite = self.frf[np.isfinite(self.frf)]
+        return self.overall_of(None)
+
+    def overall_of(self, rows: Sequence[int] | None) -> float:
+        """:attr:`overall` over some of the sensors only (``rows``, positions in the
+        baseline's order; None: all)."""
+        v = self.frf if rows is None else self.frf[list(rows)]
+        finite = v[np.isfinite(v)]
         return float(np.sqrt(np.mean(finite**2))) if finite.size else float("nan")
 
 

@@ -166,7 +166,7 @@ def assess_test(
     """
     arrays = test.arrays.select(baseline.sensors)
     sc = score_test(baseline, arrays.indicators, arrays.frf, arrays.htf, arrays.coherence)
-    score = sc.overall
+    score = sc.overall_of(scored_rows(spec, baseline.sensors, test.excited_joint))
     worst = int(np.nanargmax(np.where(np.isfinite(sc.frf), sc.frf, -np.inf)))
     links = [spec.sensor(n).link for n in baseline.sensors]
     # The chain rule and the common factor read how a change spreads along the structure:
@@ -222,6 +222,31 @@ def _trend(recorded_at: datetime, history: Sequence[ScorePoint], score: float,
                        min_span=limits.min_trend_days)
 
 
+#: Kinds of the excited joint's own controller signals a test's score leaves out.
+TRACKING_KINDS = ("encoder", "velocity")
+
+
+def scored_rows(spec: RobotSpec, sensors: Sequence[str], excited_joint: str) -> list[int]:
+    """The positions of ``sensors`` a test's score is the RMS over: all but the excited
+    joint's own encoder and velocity.
+
+    Why: the excited joint's velocity loop makes those two track the command — their FRF
+    is about 1 within the loop's bandwidth and scatters from test to test less than the
+    floor of the baseline's σ — so they score about 0.35 when healthy instead of 1, also
+    with a fault at the joint, and averaged in they pull every test's score down by a
+    factor the alert limit was not set for. On the two-link twin's controller signals
+    (method.md §10) moderate backlash then scores a median 4.1 instead of 3.3, healthy
+    visits 0.94 instead of 0.80. Still analysed, shown, and read by the library and the
+    localisation rules. A robot with no other sensor keeps them.
+    """
+    rows = []
+    for i, name in enumerate(sensors):
+        s = spec.sensor(name)
+        if not (s.joint_side and s.joint == excited_joint and s.kind in TRACKING_KINDS):
+            rows.append(i)
+    return rows or list(range(len(sensors)))  # a robot with nothing else: all of them
+
+
 def _sides(spec: RobotSpec, sensors: Sequence[str]) -> tuple[list[int], dict[str, list[int]]]:
     """Of ``sensors``: the positions of the link sensors, and per joint those of its
     joint-side sensors (the controller's signals)."""
@@ -263,7 +288,7 @@ def _visit(test: EngineTest, arrays: TestArrays, baseline: Baseline, score: floa
             continue
         o = p.arrays.select(p.baseline.sensors)
         o_sc = score_test(p.baseline, o.indicators, o.frf, o.htf, o.coherence)
-        o_score = o_sc.overall
+        o_score = o_sc.overall_of(scored_rows(spec, p.baseline.sensors, p.excited_joint))
         tests.append(p.id)
         excited.append(p.excited_joint)
         scores.append(o_score)
