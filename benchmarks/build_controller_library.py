@@ -32,7 +32,9 @@ def main() -> None:
     args = parser.parse_args()
     start = time.perf_counter()
     suite = dataclasses.replace(training_suite(), response_set="controller", changes=())
-    lib = train_library(suite, workers=args.jobs, sizes=True)
+    # One centroid per class (by_severity=False), as this library has been since it was
+    # first built: the two-link classes are right in every benchmark visit with them.
+    lib = train_library(suite, workers=args.jobs, sizes=True, by_severity=False)
     OUT.write_bytes(lib.to_bytes())
     print(f"{OUT.name}: sensors {', '.join(lib.sensors)}; {suite.n_tests} tests in "
           f"{time.perf_counter() - start:.0f} s")

@@ -22,18 +22,20 @@ from pathlib import Path
 import numpy as np
 
 from jointscope.monitor.baseline import build_baseline
+from jointscope.monitor.quantify import estimate_size, size_in_unit
 from jointscope.monitor.signatures import change_features, read_library
 from jointscope.workflows.detection import load_kept
 
 
-def fault_visits(path, library) -> dict:
-    """{(robot, fault, severity): {excited joint: change features}} of a kept fleet."""
+def fault_visits(path, library) -> tuple[dict, dict]:
+    """{(robot, fault, severity): {excited joint: change features}} of a kept fleet, and
+    {(robot, fault, severity): the fault's true size in its estimate's unit}."""
     cases, sensors, by = load_kept(path)
     order = [sensors.index(s) for s in library.sensors]
     rows: dict[str, list] = {j: [] for j in by}
     for c in cases:
         rows[c.excited].append(c)
-    baselines, features = {}, {}
+    baselines, features, truth = {}, {}, {}
     for joint, (f, G, C) in by.items():
         f = np.asarray(f, dtype=float)
         G = G[:, order].astype(complex)
@@ -50,21 +52,28 @@ def fault_visits(path, library) -> dict:
                 features.setdefault((c.robot, c.fault, c.severity), {})[joint] = \
                     change_features(f, G[k], C[k], baselines[(c.robot, joint)],
                                     library.edges)
-    return features
+                truth[(c.robot, c.fault, c.severity)] = size_in_unit(
+                    c.fault.rsplit("_", 1)[1], c.value)
+    return features, truth
 
 
 def evaluate(path, library_path) -> dict:
     lib = read_library(library_path)
-    visits = fault_visits(path, lib)
+    visits, truth = fault_visits(path, lib)
     rows = []
     for (robot, fault, severity), feats in sorted(visits.items()):
         d = lib.classify(feats)
         joint, kind = fault.rsplit("_", 1)
+        size = None
+        if d.recognised and lib.sizes is not None:
+            got = estimate_size(d, feats, lib, lib.sizes).size
+            size = None if got is None else (got.value, got.low, got.high)
         rows.append({"robot": robot, "fault": fault, "severity": severity,
                      "joint_right": bool(d.recognised and d.joint == joint),
                      "kind_right": bool(d.recognised and d.kind == kind),
                      "called": d.fault if d.recognised else None,
-                     "similarity": d.similarity})
+                     "similarity": d.similarity, "kind": kind,
+                     "true_size": truth[(robot, fault, severity)], "size": size})
     strong = [r for r in rows if r["severity"] in ("moderate", "high")]
 
     def share(key, sel):
@@ -74,10 +83,35 @@ def evaluate(path, library_path) -> dict:
     return {"library": str(library_path), "prototypes": lib.prototypes is not None,
             "visits": len(rows), "joint_right_moderate_high": share("joint_right", strong),
             "kind_right_moderate_high": share("kind_right", strong),
+            "sizes": size_summary(rows),
             "by_fault": {f: {s: {"joint": share("joint_right", sel), "kind": share(
                 "kind_right", sel)} for s in ("low", "moderate", "high")
                 if (sel := [r for r in rows if r["fault"] == f and r["severity"] == s])}
                 for f in faults}}
+
+
+def size_summary(rows) -> dict:
+    """Per kind, as the benchmark's: Spearman of estimate against truth over the visits
+    the library recognised as their true class and sized; median relative error and the
+    90 % interval's coverage at moderate and high severity."""
+    from scipy import stats
+
+    out = {}
+    for kind in ("friction", "backlash"):
+        sized = [r for r in rows if r["kind"] == kind and r["size"] is not None]
+        strong = [r for r in sized if r["severity"] in ("moderate", "high")]
+        if len(sized) < 3:
+            continue
+        out[kind] = {
+            "estimated": len(sized), "of": sum(r["kind"] == kind for r in rows),
+            "spearman": float(stats.spearmanr([r["size"][0] for r in sized],
+                                              [r["true_size"] for r in sized])[0]),
+            "median_relative_error": float(np.median(
+                [abs(r["size"][0] / r["true_size"] - 1) for r in strong])),
+            "coverage_90": float(np.mean(
+                [r["size"][1] <= r["true_size"] <= r["size"][2] for r in strong])),
+            "moderate_high": len(strong)}
+    return out
 
 
 def main() -> None:
@@ -94,6 +128,11 @@ def main() -> None:
         for fault, e in r["by_fault"].items():
             cells = " ".join(f"{s} {v['joint']:.0%}/{v['kind']:.0%}" for s, v in e.items())
             print(f"  {fault}: {cells}")
+        for kind, m in r["sizes"].items():
+            print(f"  {kind} size: estimated in {m['estimated']} of {m['of']} visits, Spearman "
+                  f"{m['spearman']:.3f}; moderate and high ({m['moderate_high']}): median error "
+                  f"{m['median_relative_error']:.1%}, 90 % interval covers "
+                  f"{m['coverage_90']:.0%}")
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
 

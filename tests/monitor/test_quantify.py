@@ -104,3 +104,50 @@ def test_fit_sizes_recovers_each_class_and_travels_with_its_library():
 
     assert sizes_for(Spec(), carried) == sizes
     assert sizes_for(Spec(), lib) is None  # a library without relations: no size
+
+
+def test_the_residual_correction_reads_a_robots_difference_from_the_shape_of_its_change():
+    """A robot's stiffer or softer drive scales its projection as a larger or smaller fault
+    would (x = g·40·size^1.25, g differing by robot) but also tilts its change towards
+    another band shape: the power law alone is off by g^0.8, the ridge correction on the
+    whole feature vector reads g from the shape and recovers the size (method.md §9)."""
+    lib = _library()
+    c = lib.centroids[0]
+    tilt = np.array([1.0, -1.0, 1.0, 1.0])
+    tilt -= (tilt @ c) * c  # a shape orthogonal to the class's signature
+    tilt /= np.linalg.norm(tilt)
+    rng = np.random.default_rng(3)
+
+    def visit(gain, size):
+        return c * gain * 40 * size ** 1.25 + tilt * 20 * math.log(gain)
+
+    sizes, xs, robots, vectors = [], [], [], []
+    for robot in range(8):
+        gain = math.exp(0.3 * rng.standard_normal())
+        for size in (0.25, 0.5, 1.0):
+            v = visit(gain, size)
+            sizes.append(size), xs.append(v @ c), robots.append(robot), vectors.append(v)
+    plain = fit_relation("elbow_friction", "friction", "elbow", "N·m", sizes, xs, 4.0,
+                         groups=robots)
+    corrected = fit_relation("elbow_friction", "friction", "elbow", "N·m", sizes, xs, 4.0,
+                             groups=robots, features=np.array(vectors))
+    assert plain.weights == () and len(corrected.weights) == 4
+    errors = {"plain": [], "corrected": []}
+    for gain in (0.7, 1.35):  # new robots
+        for size in (0.3, 0.7):
+            v = visit(gain, size)
+            for name, rel in (("plain", plain), ("corrected", corrected)):
+                errors[name].append(abs(math.exp(rel.log_size(v @ c, v)) / size - 1))
+    # The ridge shrinks the correction (its penalty is a share of the features' whole
+    # spread, most of which is the size's own), so it recovers most, not all, of it.
+    assert max(errors["plain"]) > 0.15
+    assert max(errors["corrected"]) < min(0.08, 0.5 * max(errors["plain"]))
+    # Its interval is the held-out residuals' too: narrower than the plain law's.
+    assert corrected.residual_high - corrected.residual_low < \
+        0.5 * (plain.residual_high - plain.residual_low)
+    # It travels with the library's file.
+    model = SizeModel("m", {"elbow_friction": corrected})
+    assert SizeModel.from_json(model.to_json()) == model
+    d = Diagnosis("elbow_friction", "elbow", "friction", 0.99, 0.5, {}, "m", ("shoulder",))
+    est = estimate_size(d, {"shoulder": visit(1.35, 0.5)}, lib, model).size
+    assert est.value == pytest.approx(0.5, rel=0.08) and est.low < 0.5 < est.high

@@ -11,8 +11,11 @@ backlash at 0.2–1.5 catalogue gaps; docs/method.md §9), so
     ln(size) = a + b·ln(x),
 
 fitted per fault class on a simulated training fleet of the model (scattered robots, each
-with its own baseline), with the 5th and 95th percentile of the leave-one-robot-out
-residuals as the 90 % interval. Outside the range of x seen in training the estimate is
+with its own baseline), its residual corrected by a ridge regression on the visit's whole
+change-feature vector (:func:`fit_relation`: a robot unlike the training ones shifts x as a
+larger or smaller fault would, and the change's shape tells the two apart), with a normal
+prediction interval from the leave-one-robot-out residuals as the 90 % interval. Outside
+the range of x seen in training the estimate is
 withheld (``None``, with the reason) rather than extrapolated. Only visits located by their
 signature get a size: without a recognised class there is no calibrated relation.
 
@@ -104,6 +107,18 @@ class SizeRelation:
     #: The training visits it was fitted on: (true size, projection, robot) each — kept so
     #: that the relation can be refitted (:meth:`SizeModel.refitted`) and audited.
     training: tuple[tuple[float, float, int], ...] = ()
+    #: The residual correction (empty: none): ln(size) gains (v − feature_mean)·weights,
+    #: v the visit's whole change-feature vector (:func:`fit_relation`).
+    weights: tuple[float, ...] = ()
+    feature_mean: tuple[float, ...] = ()
+
+    def log_size(self, x: float, v: np.ndarray | None = None) -> float:
+        """ln(size) of a visit whose projection is ``x`` (and feature vector ``v``)."""
+        out = self.intercept + self.slope * math.log(x)
+        if self.weights and v is not None:
+            out += float((np.asarray(v, dtype=float) - np.asarray(self.feature_mean))
+                         @ np.asarray(self.weights))
+        return out
 
 
 @dataclass(frozen=True)
@@ -125,15 +140,18 @@ class SizeModel:
             v = dict(v)
             v["training"] = tuple((float(a), float(b), int(c))
                                   for a, b, c in v.get("training", ()))
+            v["weights"] = tuple(float(w) for w in v.get("weights", ()))
+            v["feature_mean"] = tuple(float(m) for m in v.get("feature_mean", ()))
             relations[k] = SizeRelation(**v)
         return cls(d["model"], relations)
 
     def refitted(self) -> SizeModel:
         """The relations fitted anew on their kept training visits (:func:`fit_relation`
-        as it is now); a relation without them stays as it is."""
+        as it is now); a relation without them, or with a residual correction (whose
+        feature vectors are not kept), stays as it is."""
         out = {}
         for k, r in self.relations.items():
-            if not r.training:
+            if not r.training or r.weights:
                 out[k] = r
                 continue
             sizes, xs, robots = zip(*r.training, strict=True)
@@ -150,14 +168,19 @@ class SizeEstimate:
     reason: str = ""
 
 
+def visit_vector(features: Mapping[str, np.ndarray], library: SignatureLibrary) -> np.ndarray:
+    """v: the visit's change features in the library's excitation order (zeros for a
+    missing excitation), unnormalised."""
+    n = library.centroids.shape[1] // len(library.excitations)
+    return np.concatenate([np.asarray(features.get(e, np.zeros(n)), dtype=float)
+                           for e in library.excitations])
+
+
 def projection(features: Mapping[str, np.ndarray], library: SignatureLibrary,
                fault: str) -> float:
-    """x = v·c: the visit's change features (in the library's excitation order, zeros for
-    a missing excitation) projected on the fault class's unit centroid."""
-    n = library.centroids.shape[1] // len(library.excitations)
-    v = np.concatenate([np.asarray(features.get(e, np.zeros(n)), dtype=float)
-                        for e in library.excitations])
-    return float(v @ library.centroids[library.faults.index(fault)])
+    """x = v·c: the visit's change features (:func:`visit_vector`) projected on the fault
+    class's unit centroid."""
+    return float(visit_vector(features, library) @ library.centroids[library.faults.index(fault)])
 
 
 def estimate_size(diagnosis: Diagnosis, features: Mapping[str, np.ndarray],
@@ -170,7 +193,7 @@ def estimate_size(diagnosis: Diagnosis, features: Mapping[str, np.ndarray],
     if not (rel.x_min / RANGE_MARGIN <= x <= rel.x_max * RANGE_MARGIN):
         return SizeEstimate(None, f"outside the calibrated range (projection {x:.3g}, "
                                   f"calibrated {rel.x_min:.3g}–{rel.x_max:.3g})")
-    centre = rel.intercept + rel.slope * math.log(x)
+    centre = rel.log_size(x, visit_vector(features, library))
     value = math.exp(centre)
     share = value / rel.rated_torque if rel.kind == "friction" and rel.rated_torque else None
     return SizeEstimate(FaultSize(rel.kind, rel.joint, value,
@@ -212,10 +235,52 @@ def sizes_for(spec, library: SignatureLibrary | None = None) -> SizeModel | None
     return None
 
 
+#: The residual correction's ridge penalty, as a share of the training features' mean
+#: squared distance from their mean: scale-free, so one value serves every model and
+#: sensor set (the benchmark's estimates hardly change between 0.01 and 1, validation.md).
+RIDGE_SHARE = 0.1
+
+
+def _fit_law(lnx: np.ndarray, s: np.ndarray, X: np.ndarray | None):
+    """(intercept, slope, feature mean, weights) of ln(size) on ln(x), and of its residual
+    on the feature vectors X by ridge regression (mean and weights None without X)."""
+    slope, intercept = np.polyfit(lnx, s, 1)
+    if X is None:
+        return float(intercept), float(slope), None, None
+    res = s - (intercept + slope * lnx)
+    mean = X.mean(axis=0)
+    Xc = X - mean
+    gram = Xc @ Xc.T
+    penalty = RIDGE_SHARE * float(np.trace(gram)) / len(s)
+    if penalty <= 0:  # every training vector alike: nothing to correct with
+        return float(intercept), float(slope), mean, np.zeros(X.shape[1])
+    weights = Xc.T @ np.linalg.solve(gram + penalty * np.eye(len(s)), res - res.mean())
+    return float(intercept + res.mean()), float(slope), mean, weights
+
+
+def _predict(law, lnx: np.ndarray, X: np.ndarray | None) -> np.ndarray:
+    intercept, slope, mean, weights = law
+    out = intercept + slope * lnx
+    return out if weights is None else out + (X - mean) @ weights
+
+
 def fit_relation(fault: str, kind: str, joint: str, unit: str, sizes: Sequence[float],
                  xs: Sequence[float], rated_torque: float | None,
-                 groups: Sequence[int] | None = None) -> SizeRelation:
-    """Least-squares ln(size) on ln(x), with a 90 % prediction interval.
+                 groups: Sequence[int] | None = None,
+                 features: np.ndarray | None = None) -> SizeRelation:
+    """Least-squares ln(size) on ln(x), with a 90 % prediction interval; with
+    ``features`` (each training visit's whole change-feature vector, rows as ``sizes``)
+    its residual corrected by a ridge regression on them.
+
+    Why the correction: the projection on the class's centroid sums the change over
+    every sensor and band, so a robot whose drive or structure differs from the training
+    robots' shifts it as a larger or smaller fault would; the shape of the change (which
+    bands moved how much) tells the two apart. On the UR5's benchmark fleet, trained on
+    its tied-severity visits and tested on other robots with continuous sizes, the
+    correction raised backlash's Spearman from 0.83 to 0.98 and cut the median error from
+    20 % to 6 % (friction 0.98 → 0.99, 13 % → 5 %; validation.md, issue 18). The penalty
+    is :data:`RIDGE_SHARE` of the features' spread, so that with few visits in many
+    dimensions the correction stays small where the data do not pin it down.
 
     With ``groups`` (the robot of each point, at least three robots) the interval comes from
     leave-one-robot-out residuals — each robot's points predicted from a fit on the others,
@@ -233,25 +298,29 @@ def fit_relation(fault: str, kind: str, joint: str, unit: str, sizes: Sequence[f
 
     s = np.log(np.asarray(sizes, dtype=float))
     x = np.log(np.asarray(xs, dtype=float))
-    slope, intercept = np.polyfit(x, s, 1)
-    res = s - (intercept + slope * x)
+    X = None if features is None else np.asarray(features, dtype=float).reshape(s.size, -1)
+    law = _fit_law(x, s, X)
+    res = s - _predict(law, x, X)
     dof = s.size - 2
     if groups is not None and len(set(groups)) >= 3:
         g = np.asarray(groups)
         held = np.empty_like(res)
         for robot in np.unique(g):
             out = g == robot
-            b, a = np.polyfit(x[~out], s[~out], 1)
-            held[out] = s[out] - (a + b * x[out])
+            sub = _fit_law(x[~out], s[~out], None if X is None else X[~out])
+            held[out] = s[out] - _predict(sub, x[out], None if X is None else X[out])
         res, dof = held, s.size - 1
     centre = float(np.mean(res)) if dof == s.size - 1 else 0.0
     spread = float(np.sqrt(np.sum((res - centre) ** 2) / max(dof, 1)))
     half = float(stats.t.ppf(0.95, max(dof, 1))) * spread * math.sqrt(1 + 1 / s.size)
     training = () if groups is None else tuple(
         (float(a), float(b), int(c)) for a, b, c in zip(sizes, xs, groups, strict=True))
-    return SizeRelation(fault, kind, joint, unit, float(intercept), float(slope),
+    intercept, slope, mean, weights = law
+    return SizeRelation(fault, kind, joint, unit, intercept, slope,
                         centre - half, centre + half, float(np.exp(x.min())),
-                        float(np.exp(x.max())), rated_torque, int(s.size), training)
+                        float(np.exp(x.max())), rated_torque, int(s.size), training,
+                        () if weights is None else tuple(float(w) for w in weights),
+                        () if mean is None else tuple(float(m) for m in mean))
 
 
 #: Severities of the training fleet: finer and wider than the benchmark's.
@@ -272,15 +341,18 @@ def fit_sizes(library: SignatureLibrary, visits: Sequence[TrainingVisit],
               rated_torque: Callable[[str], float]) -> SizeModel:
     """The size relation of each fault class of ``library`` from labelled training visits
     (:func:`~jointscope.monitor.signatures.training_visits`): true size against the
-    projection of each visit's change on its class's centroid, the interval from
-    leave-one-robot-out residuals (:func:`fit_relation`)."""
+    projection of each visit's change on its class's centroid, corrected on the visit's
+    whole feature vector, the interval from leave-one-robot-out residuals
+    (:func:`fit_relation`)."""
     points: dict[str, list[tuple[float, float, int]]] = {}
+    vectors: dict[str, list[np.ndarray]] = {}
     labels: dict[str, tuple[str, str]] = {}
     for v in visits:
         size = size_in_unit(v.kind, v.value)
         x = projection(v.features, library, v.fault)
         if x > 0 and size > 0:
             points.setdefault(v.fault, []).append((size, x, v.robot))
+            vectors.setdefault(v.fault, []).append(visit_vector(v.features, library))
             labels[v.fault] = (v.kind, v.joint)
     relations = {}
     for fault, pts in sorted(points.items()):
@@ -289,7 +361,7 @@ def fit_sizes(library: SignatureLibrary, visits: Sequence[TrainingVisit],
             fault, kind, joint, "N·m" if kind == "friction" else "arcmin",
             [p[0] for p in pts], [p[1] for p in pts],
             float(rated_torque(joint)) if kind == "friction" else None,
-            groups=[p[2] for p in pts])
+            groups=[p[2] for p in pts], features=np.array(vectors[fault]))
     return SizeModel(library.model, relations)
 
 
