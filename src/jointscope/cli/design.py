@@ -124,7 +124,9 @@ def signatures_build(
     spec: Annotated[Path, typer.Argument(help="Robot spec (TOML) with its drive file beside "
                                          "it.", metavar="SPEC")],
     robots: Annotated[int, typer.Option("--robots", min=1, help="Robots in the simulated "
-                                        "training fleet.")] = 4,
+                                        "training fleet (8: the UR5's and Panda's shipped "
+                                        "libraries; fewer build faster and classify and "
+                                        "size less surely).")] = 8,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Worker processes.")] = 1,
     posture: Annotated[str | None, typer.Option(
         "--posture", help="Joint angles in degrees of every test, comma-separated (default: the "
@@ -151,14 +153,16 @@ def signatures_build(
     amplitude jitter), each with 5 healthy visits for its baselines and, at every joint,
     added friction (2.5, 5, 10 % of the rated torque) and backlash (0.25, 0.5, 1 × a
     3 arcmin gear) — a visit excites every joint with the plan 'jointscope plan design'
-    makes for it — and averages each fault's change pattern into the library the engine
-    classifies with (which joint, friction or backlash). The library also carries each
-    fault's size relation (added friction in N·m, backlash gap in arcmin, with a 90 %
-    interval), fitted on the same visits. Written as <model>.signatures.npz beside SPEC
-    (<model>.controller.signatures.npz for --sensors controller); the engine finds it in
+    makes for it — and keeps each fault's change pattern, per class and severity, in the
+    library the engine classifies with (which joint, friction or backlash). The library
+    also carries each fault's size relation (added friction in N·m, backlash gap in
+    arcmin, with a 90 % interval), fitted on the same visits. Written as
+    <model>.signatures.npz beside SPEC (<model>.controller.signatures.npz for --sensors
+    controller); the engine finds it in
     the folders of $JOINTSCOPE_SIGNATURES and in the user's library folder (--install) and
     gives a robot, of its model's libraries whose sensors it has, the accelerometers' before
-    the controller's. A 6-axis model with 4 robots: about 1000 tests. Examples:
+    the controller's. A 6-axis model with 8 robots: about 2000 tests, 12 minutes on 2
+    cores. Examples:
 
       jointscope signatures build examples/robots/ur5.toml --posture 0,-90,0,-90,0,0 -j 2
 
