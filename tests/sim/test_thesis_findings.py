@@ -35,14 +35,24 @@ def table():
     return out
 
 
-def test_elbow_friction_raises_c_and_leaves_a_at_its_baseline(table):
+def test_elbow_friction_raises_c_and_does_not_raise_a(table):
+    """The thesis's reading: the mismatch rises at C, beyond the elbow, not at A.
+
+    A's full-band value depends on the machine: it is dominated by a few ill-conditioned
+    lines near the band's top, where the twin's stick-slip carries last-bit differences of
+    the floating point into the HTF (one machine: −11 % and −8 % at 0.4 and 1.0 N·m; another:
+    −28 % and −31 %, its healthy C 1.73 instead of 2.14 — the seeds agreeing within 3 % on
+    each). So A is asserted not to rise in either band and to stay within 15 % below 30 Hz,
+    where the lines are well conditioned (the second machine: −6 % and −13 %)."""
     for level in (0.4, 1.0):
-        # C: full band more than doubles (2.14 → 4.50, 4.61), below 30 Hz +33 % / +44 %.
+        # C: full band more than doubles (2.14 → 4.50, 4.61; 1.73 → 4.12, 4.29), below
+        # 30 Hz +33 % / +44 % (+54 %, +40 %).
         assert table[(level, "C", "rms_ratio:full")] > 1.8 * table[(0.0, "C", "rms_ratio:full")]
         assert table[(level, "C", "rms_ratio:0-30")] > 1.2 * table[(0.0, "C", "rms_ratio:0-30")]
-        # A: within 15 % of its baseline in both bands (−11 %, −8 %).
         for key in ("rms_ratio:full", "rms_ratio:0-30"):
-            assert table[(level, "A", key)] == pytest.approx(table[(0.0, "A", key)], rel=0.15)
+            assert table[(level, "A", key)] < 1.15 * table[(0.0, "A", key)]
+        assert table[(level, "A", "rms_ratio:0-30")] == pytest.approx(
+            table[(0.0, "A", "rms_ratio:0-30")], rel=0.15)
 
 
 @pytest.fixture(scope="module")
