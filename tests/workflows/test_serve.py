@@ -16,10 +16,14 @@ import pytest
 def test_demo_serve_shows_the_fleet_and_stops_on_ctrl_c(tmp_path):
     httpx = pytest.importorskip("httpx")
     pytest.importorskip("uvicorn")
+    # A shell without job control starts background jobs with SIGINT ignored, and a child
+    # inherits that (Python then installs no KeyboardInterrupt): give the demo the default,
+    # as a terminal's Ctrl-C finds it, wherever the suite itself was started from.
     proc = subprocess.Popen(
         [sys.executable, "-m", "jointscope.cli", "demo", "--serve", "--port", "0",
          "--no-browser", "--weeks", "1", "--serve-for", "300", "-o", str(tmp_path / "demo")],
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     lines: queue.Queue = queue.Queue()
     threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout] + [lines.put(None)],
                      daemon=True).start()
