@@ -24,7 +24,7 @@ import numpy as np
 from jointscope.monitor.baseline import build_baseline
 from jointscope.monitor.quantify import estimate_size, size_in_unit
 from jointscope.monitor.signatures import change_features, read_library
-from jointscope.workflows.detection import load_kept
+from jointscope.workflows.detection import load_kept, size_metrics
 
 
 def fault_visits(path, library) -> tuple[dict, dict]:
@@ -91,27 +91,13 @@ def evaluate(path, library_path) -> dict:
 
 
 def size_summary(rows) -> dict:
-    """Per kind, as the benchmark's: Spearman of estimate against truth over the visits
-    the library recognised as their true class and sized; median relative error and the
-    90 % interval's coverage at moderate and high severity."""
-    from scipy import stats
+    """Per kind, the benchmark's own size figures (:func:`jointscope.workflows.detection.
+    size_metrics`) over the visits the library recognised and sized."""
+    from types import SimpleNamespace
 
-    out = {}
-    for kind in ("friction", "backlash"):
-        sized = [r for r in rows if r["kind"] == kind and r["size"] is not None]
-        strong = [r for r in sized if r["severity"] in ("moderate", "high")]
-        if len(sized) < 3:
-            continue
-        out[kind] = {
-            "estimated": len(sized), "of": sum(r["kind"] == kind for r in rows),
-            "spearman": float(stats.spearmanr([r["size"][0] for r in sized],
-                                              [r["true_size"] for r in sized])[0]),
-            "median_relative_error": float(np.median(
-                [abs(r["size"][0] / r["true_size"] - 1) for r in strong])),
-            "coverage_90": float(np.mean(
-                [r["size"][1] <= r["true_size"] <= r["size"][2] for r in strong])),
-            "moderate_high": len(strong)}
-    return out
+    visits = [SimpleNamespace(role="fault", fault=r["fault"], severity=r["severity"],
+                              size=r["size"], true_size=r["true_size"]) for r in rows]
+    return size_metrics(visits, kind_of=lambda fault: fault.rsplit("_", 1)[1])
 
 
 def main() -> None:
@@ -129,8 +115,9 @@ def main() -> None:
             cells = " ".join(f"{s} {v['joint']:.0%}/{v['kind']:.0%}" for s, v in e.items())
             print(f"  {fault}: {cells}")
         for kind, m in r["sizes"].items():
-            print(f"  {kind} size: estimated in {m['estimated']} of {m['of']} visits, Spearman "
-                  f"{m['spearman']:.3f}; moderate and high ({m['moderate_high']}): median error "
+            print(f"  {kind} size: estimated in {m['estimated']} of {m['visits']} visits, "
+                  f"Spearman {m['spearman']:.3f}; moderate and high "
+                  f"({m['estimated_moderate_high']}): median error "
                   f"{m['median_relative_error']:.1%}, 90 % interval covers "
                   f"{m['coverage_90']:.0%}")
     if args.json:
