@@ -151,3 +151,12 @@ def test_the_residual_correction_reads_a_robots_difference_from_the_shape_of_its
     d = Diagnosis("elbow_friction", "elbow", "friction", 0.99, 0.5, {}, "m", ("shoulder",))
     est = estimate_size(d, {"shoulder": visit(1.35, 0.5)}, lib, model).size
     assert est.value == pytest.approx(0.5, rel=0.08) and est.low < 0.5 < est.high
+    # A file whose relation does not fit: refused on reading, or no size (never a crash).
+    from dataclasses import replace
+
+    with pytest.raises(ValueError, match="weights"):
+        replace(corrected, feature_mean=corrected.feature_mean[:2])
+    short = SizeModel("m", {"elbow_friction": replace(corrected, weights=(0.1,) * 3,
+                                                      feature_mean=(0.0,) * 3)})
+    got = estimate_size(d, {"shoulder": visit(1.35, 0.5)}, lib, short)
+    assert got.size is None and "fitted on 3 features" in got.reason

@@ -112,6 +112,11 @@ class SizeRelation:
     weights: tuple[float, ...] = ()
     feature_mean: tuple[float, ...] = ()
 
+    def __post_init__(self) -> None:
+        if len(self.weights) != len(self.feature_mean):
+            raise ValueError(f"size relation {self.fault}: {len(self.weights)} weights for "
+                             f"{len(self.feature_mean)} feature means")
+
     def log_size(self, x: float, v: np.ndarray | None = None) -> float:
         """ln(size) of a visit whose projection is ``x`` (and feature vector ``v``)."""
         out = self.intercept + self.slope * math.log(x)
@@ -193,7 +198,11 @@ def estimate_size(diagnosis: Diagnosis, features: Mapping[str, np.ndarray],
     if not (rel.x_min / RANGE_MARGIN <= x <= rel.x_max * RANGE_MARGIN):
         return SizeEstimate(None, f"outside the calibrated range (projection {x:.3g}, "
                                   f"calibrated {rel.x_min:.3g}–{rel.x_max:.3g})")
-    centre = rel.log_size(x, visit_vector(features, library))
+    v = visit_vector(features, library)
+    if rel.weights and len(rel.weights) != v.size:
+        return SizeEstimate(None, f"the size relation of {diagnosis.fault} was fitted on "
+                                  f"{len(rel.weights)} features, this library gives {v.size}")
+    centre = rel.log_size(x, v)
     value = math.exp(centre)
     share = value / rel.rated_torque if rel.kind == "friction" and rel.rated_torque else None
     return SizeEstimate(FaultSize(rel.kind, rel.joint, value,
