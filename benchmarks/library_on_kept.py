@@ -119,7 +119,8 @@ def main() -> None:
                   f"Spearman {m['spearman']:.3f}; moderate and high "
                   f"({m['estimated_moderate_high']}): median error "
                   f"{m['median_relative_error']:.1%}, 90 % interval covers "
-                  f"{m['coverage_90']:.0%}")
+                  f"{m['coverage_90']:.0%} ({m['covered']}; sampling interval "
+                  f"{m['coverage_90_interval95'][0]:.0%}–{m['coverage_90_interval95'][1]:.0%})")
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
 

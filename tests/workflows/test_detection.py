@@ -165,6 +165,14 @@ def test_size_metrics_against_hand_results_and_null_where_undefined():
     # Moderate and high: errors 1/15, 0.2, 0.9/2.8; only 1.4 ± 10 % holds its truth.
     assert m["median_relative_error"] == pytest.approx(0.2)
     assert m["coverage_90"] == pytest.approx(1 / 3)
+    # 1 of 3 covered: the Clopper-Pearson bounds are the rates at which seeing at least
+    # (at most) one of three has probability 2.5 % (binomial tails, exact).
+    from scipy.stats import binom
+
+    assert m["covered"] == 1
+    lo, hi = m["coverage_90_interval95"]
+    assert 1 - binom.cdf(0, 3, lo) == pytest.approx(0.025, rel=1e-9)
+    assert binom.cdf(1, 3, hi) == pytest.approx(0.025, rel=1e-9)
     assert (m["visits"], m["estimated"], m["estimated_moderate_high"]) == (4, 4, 3)
     tied = size_metrics([visit(s, t, 1.0) for s, t in (("low", 1), ("moderate", 2),
                                                          ("high", 3))])

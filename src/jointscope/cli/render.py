@@ -374,7 +374,11 @@ def print_detection(m: Mapping[str, Any]) -> None:
         result_line(f"{kind} size: estimated in {q['estimated']} of {q['visits']} visits, "
                     f"Spearman with the truth {spearman}; moderate and high "
                     f"({q['estimated_moderate_high']}): median error {error}, 90 % interval "
-                    f"covers {_pct(q['coverage_90'])}")
+                    f"covers {_pct(q['coverage_90'])}"
+                    + ("" if q.get("coverage_90_interval95") is None else
+                       f" ({q['covered']} of {q['estimated_moderate_high']}; sampling "
+                       f"interval {_pct(q['coverage_90_interval95'][0])}–"
+                       f"{_pct(q['coverage_90_interval95'][1])})"))
     missed = [k for k, v in m["targets"]["checks"].items() if not v]
     result_line("targets: all met" if not missed else f"targets missed: {', '.join(missed)}")
 

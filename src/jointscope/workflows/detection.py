@@ -153,6 +153,16 @@ def _upper95(k: int, n: int) -> float:
     return 1.0 if k >= n else float(beta.ppf(0.95, k + 1, n - k))
 
 
+def _interval95(k: int, n: int) -> tuple[float, float]:
+    """Two-sided 95 % Clopper–Pearson interval of a rate seen k times in n: how far a
+    measured coverage may be from the true one by the sampling of n visits alone."""
+    from scipy.stats import beta
+
+    lo = 0.0 if k == 0 else float(beta.ppf(0.025, k, n - k + 1))
+    hi = 1.0 if k >= n else float(beta.ppf(0.975, k + 1, n - k))
+    return lo, hi
+
+
 def spearman(x: Sequence[float], y: Sequence[float]) -> float:
     """Spearman rank correlation (average ranks for ties)."""
     from scipy.stats import spearmanr
@@ -310,7 +320,9 @@ def size_metrics(ss: Sequence[VisitOutcome],
     """Per fault kind, pooled over its faults: how the size estimates follow the truth.
 
     Spearman of estimate against true size over every visit that got an estimate; the
-    median relative error and the 90 % interval's coverage at moderate and high severity.
+    median relative error and the 90 % interval's coverage at moderate and high severity,
+    with the count it rests on and the coverage's own 95 % sampling interval (24 visits
+    resolve a coverage to about ±12 points, so one visit more or less inside moves it 4).
     """
     kind_of = kind_of or Suite().fault_kind
     out: dict[str, Any] = {}
@@ -330,6 +342,9 @@ def size_metrics(ss: Sequence[VisitOutcome],
                                                 [x.size[0] for x in sized])),
             "median_relative_error": float(np.median(rel)) if rel else None,
             "coverage_90": float(np.mean(covered)) if covered else None,
+            "covered": int(np.sum(covered)),
+            "coverage_90_interval95": list(_interval95(int(np.sum(covered)), len(covered)))
+            if covered else None,
         }
     return out
 
