@@ -160,6 +160,7 @@ def test_signatures_build_writes_the_library_beside_the_spec(tmp_path):
     assert out["library"] == str(tmp_path / "ur5.signatures.npz")
     assert out["tests"] == 1 * 1 * (5 + 6) and len(out["classes"]) == 2
     assert out["sensor_set"] == "accelerometers" and out["size_relations"] == 2
+    assert out["size_scatter"] == 0.2
     lib = sig.read_library(tmp_path / "ur5.signatures.npz")
     assert lib.excitations == ("wrist_3_joint",)
     assert (home / "jointscope" / "signatures" / "ur5.signatures.npz").exists()
@@ -176,11 +177,22 @@ def test_signatures_build_writes_the_library_beside_the_spec(tmp_path):
     assert all(s.split("_", 1)[0] in ("enc", "vel", "tau") for s in out["sensors"])
 
 
+def test_signatures_build_scatters_training_sizes_as_the_size_relations_expect():
+    import inspect
+
+    from jointscope.cli.design import signatures_build
+    from jointscope.monitor.quantify import TRAINING_SIZE_SCATTER
+
+    default = inspect.signature(signatures_build).parameters["size_scatter"].default
+    assert default == TRAINING_SIZE_SCATTER == 0.2
+
+
 @pytest.mark.parametrize("args, message", [
     (["nothere.toml"], "no robot spec"),
     ([str(ROOT / "examples" / "robot_twin.toml")], "no drive file"),
     ([str(UR5), "--joints", "knee"], "has no joint 'knee'"),
     ([str(UR5), "--sensors", "imu"], "--sensors must be one of accelerometers, controller"),
+    ([str(UR5), "--size-scatter", "2"], "--size-scatter"),
 ])
 def test_signatures_build_errors_are_one_line(args, message):
     res = _run("signatures", "build", *args)

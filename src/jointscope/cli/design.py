@@ -142,6 +142,11 @@ def signatures_build(
         "--sensors", help="Response sensors of the fleet's tests: 'accelerometers' (the "
         "spec's), 'controller' (every joint's encoder, velocity and motor effort: for robots "
         "tested without added sensors) or 'both'.", metavar="SET")] = "accelerometers",
+    size_scatter: Annotated[float, typer.Option(
+        "--size-scatter", min=0.0, max=1.0, help="Scatter each training fault's size around "
+        "its severity's (relative σ, log-normal), so that the size relations and their 90 % "
+        "intervals are fitted on continuous sizes; 0: the severities' sizes exactly.",
+        metavar="SIGMA")] = 0.2,  # monitor.quantify.TRAINING_SIZE_SCATTER (tested)
     install: Annotated[bool, _flag("--install", help="Also copy it to the user's library "
                                    "folder, which the engine always searches.")] = False,
     force: Annotated[bool, _flag("--force", help="Overwrite an existing library.")] = False,
@@ -152,7 +157,8 @@ def signatures_build(
     Simulates ROBOTS scattered robots of the model (drive parameters ±5 %, sensor noise,
     amplitude jitter), each with 5 healthy visits for its baselines and, at every joint,
     added friction (2.5, 5, 10 % of the rated torque) and backlash (0.25, 0.5, 1 × a
-    3 arcmin gear) — a visit excites every joint with the plan 'jointscope plan design'
+    3 arcmin gear; each visit's size scattered around its severity's by --size-scatter)
+    — a visit excites every joint with the plan 'jointscope plan design'
     makes for it — and keeps each fault's change pattern, per class and severity, in the
     library the engine classifies with (which joint, friction or backlash). The library
     also carries each fault's size relation (added friction in N·m, backlash gap in
@@ -195,7 +201,8 @@ def signatures_build(
     chosen = tuple(j.strip() for j in joints.split(",") if j.strip()) if joints else ()
     suite = SerialSuite(str(spec), posture_deg=None if angles is None else tuple(angles),
                         n_robots=robots, n_holdout=0, seed=TRAINING_SEED,
-                        excitations=chosen, fault_joints=chosen, response_set=sensors)
+                        excitations=chosen, fault_joints=chosen, response_set=sensors,
+                        size_scatter=size_scatter)
     path = output or spec.with_name(library_file_name(suite.model, sensors))
     if path.exists() and not force:
         raise ConfigError(f"{path} exists: give --force to overwrite it")
@@ -220,7 +227,7 @@ def signatures_build(
                            "robots": robots, "jobs": jobs, "seconds": round(seconds, 1),
                            "classes": list(lib.faults), "sessions_per_class": lib.n_sessions,
                            "excitations": list(lib.excitations), "sensors": list(lib.sensors),
-                           "sensor_set": sensors,
+                           "sensor_set": sensors, "size_scatter": size_scatter,
                            "size_relations": 0 if lib.sizes is None else len(lib.sizes.relations),
                            "posture_deg": None if angles is None else angles})
         return

@@ -332,6 +332,15 @@ def fit_relation(fault: str, kind: str, joint: str, unit: str, sizes: Sequence[f
                         () if mean is None else tuple(float(m) for m in mean))
 
 
+#: Relative σ (log-normal) by which each training visit's fault size is scattered around
+#: its severity's (:func:`jointscope.sim.fleet.scattered_size`). Why not the severities'
+#: exact sizes: trained on three tied sizes, the leave-one-robot-out residuals hold no
+#: error from sizes between them, where real faults lie, and the interval came out too
+#: narrow — on the Panda's benchmark fleet with continuous sizes it covered 79 % (friction)
+#: and 84 % (backlash) of the truths; relations fitted on continuous sizes of the same
+#: fleet's other robots covered 91 % and 92 % (validation.md, issue 18).
+TRAINING_SIZE_SCATTER = 0.2
+
 #: Severities of the training fleet: finer and wider than the benchmark's.
 TRAINING_SHARES = {
     "shoulder_friction": (0.02, 0.035, 0.05, 0.075, 0.1, 0.15),
@@ -375,16 +384,19 @@ def fit_sizes(library: SignatureLibrary, visits: Sequence[TrainingVisit],
 
 
 def train_sizes(n_robots: int = 6, seed: int = 778, *, workers: int | None = None,
-                on_test: Callable[[int, int], None] | None = None) -> SizeModel:
+                on_test: Callable[[int, int], None] | None = None,
+                size_scatter: float = TRAINING_SIZE_SCATTER) -> SizeModel:
     """Simulate a training fleet of the twin (disjoint from the signature library's, seed
-    777, and the benchmark's) and fit the size relation of each fault class on the shipped
-    library's centroids."""
+    777, and the benchmark's), its fault sizes scattered around the training severities
+    (:data:`TRAINING_SIZE_SCATTER`), and fit the size relation of each fault class on the
+    shipped library's centroids."""
     from jointscope.monitor.signatures import builtin_library, training_visits
     from jointscope.sim.fleet import Suite
     from jointscope.sim.twin import TWIN_MODEL
 
     library = builtin_library(TWIN_MODEL)
     suite = Suite(n_robots=n_robots, n_holdout=0, seed=seed, changes=(),
+                  size_scatter=size_scatter,
                   severities={f: {f"s{i}": v for i, v in enumerate(shares)}
                               for f, shares in TRAINING_SHARES.items()})
     visits = training_visits(suite, workers=workers, on_test=on_test, edges=library.edges)
