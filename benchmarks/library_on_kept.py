@@ -23,19 +23,27 @@ import numpy as np
 
 from jointscope.monitor.baseline import build_baseline
 from jointscope.monitor.quantify import estimate_size, size_in_unit
-from jointscope.monitor.signatures import change_features, read_library
+from jointscope.monitor.signatures import TrainingVisit, change_features, read_library
 from jointscope.workflows.detection import load_kept, size_metrics
 
 
 def fault_visits(path, library) -> tuple[dict, dict]:
     """{(robot, fault, severity): {excited joint: change features}} of a kept fleet, and
     {(robot, fault, severity): the fault's true size in its estimate's unit}."""
+    visits = kept_training_visits(path, library)
+    return ({(v.robot, v.fault, v.severity): v.features for v in visits},
+            {(v.robot, v.fault, v.severity): size_in_unit(v.kind, v.value) for v in visits})
+
+
+def kept_training_visits(path, library) -> list[TrainingVisit]:
+    """Every fault visit of a kept fleet as the size relations' training visits are: its
+    change features of every test against its robot's baseline of that test's joint."""
     cases, sensors, by = load_kept(path)
     order = [sensors.index(s) for s in library.sensors]
     rows: dict[str, list] = {j: [] for j in by}
     for c in cases:
         rows[c.excited].append(c)
-    baselines, features, truth = {}, {}, {}
+    baselines, entries = {}, {}
     for joint, (f, G, C) in by.items():
         f = np.asarray(f, dtype=float)
         G = G[:, order].astype(complex)
@@ -49,12 +57,15 @@ def fault_visits(path, library) -> tuple[dict, dict]:
                 C[idx])
         for k, c in enumerate(mine):
             if c.role == "fault":
-                features.setdefault((c.robot, c.fault, c.severity), {})[joint] = \
-                    change_features(f, G[k], C[k], baselines[(c.robot, joint)],
-                                    library.edges)
-                truth[(c.robot, c.fault, c.severity)] = size_in_unit(
-                    c.fault.rsplit("_", 1)[1], c.value)
-    return features, truth
+                entry = entries.setdefault((c.robot, c.session), (c, {}))
+                entry[1][joint] = change_features(f, G[k], C[k], baselines[(c.robot, joint)],
+                                                  library.edges)
+    out = []
+    for c, features in entries.values():
+        joint, kind = c.fault.rsplit("_", 1)
+        out.append(TrainingVisit(c.robot, c.fault, joint, kind, c.value, features,
+                                 c.severity))
+    return out
 
 
 def evaluate(path, library_path) -> dict:

@@ -21,40 +21,10 @@ from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
-from jointscope.monitor.baseline import build_baseline
 from jointscope.monitor.quantify import estimate_size, fit_sizes
-from jointscope.monitor.signatures import TrainingVisit, change_features, read_library
-from jointscope.workflows.detection import load_kept, size_metrics
-
-
-def kept_visits(path, library) -> list[TrainingVisit]:
-    """Every fault visit of a kept fleet as a training visit (features of all its tests)."""
-    import numpy as np
-
-    cases, sensors, by = load_kept(path)
-    order = [sensors.index(s) for s in library.sensors]
-    out: dict[tuple, dict] = {}
-    for joint, (f, G, C) in by.items():
-        f = np.asarray(f, dtype=float)
-        G = G[:, order].astype(complex)
-        C = C[:, order].astype(float)
-        mine = [c for c in cases if c.excited == joint]
-        for robot in sorted({c.robot for c in mine}):
-            idx = [k for k, c in enumerate(mine) if c.robot == robot and c.role == "baseline"]
-            base = build_baseline(library.sensors, ["none"], np.zeros((len(idx), len(order), 1)),
-                                  G[idx], G[idx], C[idx])
-            for k, c in enumerate(mine):
-                if c.robot == robot and c.role == "fault":
-                    entry = out.setdefault((c.robot, c.session), {"case": c, "features": {}})
-                    entry["features"][joint] = change_features(f, G[k], C[k], base,
-                                                               library.edges)
-    visits = []
-    for entry in out.values():
-        c = entry["case"]
-        joint, kind = c.fault.rsplit("_", 1)
-        visits.append(TrainingVisit(c.robot, c.fault, joint, kind, c.value, entry["features"],
-                                    c.severity))
-    return visits
+from jointscope.monitor.signatures import read_library
+from jointscope.workflows.detection import size_metrics
+from library_on_kept import kept_training_visits  # this folder's (run as a script)
 
 
 def sized(visits, library, sizes) -> list[SimpleNamespace]:
@@ -77,7 +47,7 @@ def main() -> None:
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     lib = read_library(args.library)
-    visits = kept_visits(args.kept, lib)
+    visits = kept_training_visits(args.kept, lib)
     rated = lib.sizes.relations
     torque = {r.joint: r.rated_torque for r in rated.values() if r.rated_torque}
     kind_of = lambda fault: fault.rsplit("_", 1)[1]  # noqa: E731
