@@ -178,3 +178,25 @@ def test_size_metrics_against_hand_results_and_null_where_undefined():
                                                          ("high", 3))])
     assert tied["backlash"]["spearman"] is None
     json.dumps(tied, allow_nan=False)  # valid JSON
+
+
+def test_size_targets_per_kind_judged_only_with_continuous_sizes():
+    from jointscope.workflows.detection import _check_targets
+
+    def q(spearman, error, coverage, estimated=40):
+        return {"visits": 48, "estimated": estimated, "estimated_moderate_high": 24,
+                "spearman": spearman, "median_relative_error": error,
+                "coverage_90": coverage}
+
+    m = {"healthy": {"false_alarm_rate": 0.0}, "faults": {},
+         "quantify": {"friction": q(0.96, 0.05, 0.95), "backlash": q(0.94, 0.26, 0.96),
+                      "other": q(None, None, None, estimated=0)}}
+    checks = _check_targets(m, sizes=True)["checks"]
+    # The band's edges count as in it; a kind with no estimate (no relation) is not judged.
+    assert checks["size:friction:spearman"] and checks["size:friction:coverage"]
+    assert checks["size:friction:median_error"]
+    assert not checks["size:backlash:spearman"] and not checks["size:backlash:median_error"]
+    assert not checks["size:backlash:coverage"]
+    assert not any(k.startswith("size:other") for k in checks)
+    # Tied true sizes (no --size-scatter): the sizes are reported but not judged.
+    assert not any(k.startswith("size:") for k in _check_targets(m)["checks"])

@@ -436,11 +436,36 @@ def metrics(rows: Sequence[BenchTest], alert: float = 3.0, suite=None) -> dict[s
                                        if x.similarity is not None), default=None),
                 "score_median": float(np.median([x.score for x in mine]))}
     out["quantify"] = size_metrics(ss, suite.fault_kind)
-    out["targets"] = _check_targets(out)
+    out["targets"] = _check_targets(out, sizes=getattr(suite, "size_scatter", 0.0) > 0)
     return out
 
 
-def _check_targets(m: Mapping[str, Any]) -> dict[str, Any]:
+#: Issue 18's targets of the size estimates, per fault kind: Spearman with the truth, the
+#: median relative error at moderate and high severity, the 90 % interval's coverage.
+SIZE_TARGETS = {"spearman": 0.95, "median_relative_error": 0.25, "coverage_90": (0.85, 0.95)}
+
+
+def _size_checks(quantify: Mapping[str, Any]) -> dict[str, bool]:
+    """The size estimates against :data:`SIZE_TARGETS`, per kind that has estimates."""
+    checks = {}
+    for kind, q in quantify.items():
+        if not q["estimated"]:
+            continue  # a library without size relations: nothing to judge
+        low, high = SIZE_TARGETS["coverage_90"]
+        checks[f"size:{kind}:spearman"] = (q["spearman"] is not None
+                                           and q["spearman"] >= SIZE_TARGETS["spearman"])
+        checks[f"size:{kind}:median_error"] = (
+            q["median_relative_error"] is not None
+            and q["median_relative_error"] <= SIZE_TARGETS["median_relative_error"])
+        checks[f"size:{kind}:coverage"] = (q["coverage_90"] is not None
+                                           and low <= q["coverage_90"] <= high)
+    return checks
+
+
+def _check_targets(m: Mapping[str, Any], *, sizes: bool = False) -> dict[str, Any]:
+    """Every target met or not. ``sizes``: also the size estimates' (only with continuous
+    true sizes, ``--size-scatter``: with three tied sizes Spearman stays below about 0.9
+    and the truths sit at the training sizes)."""
     def ok(name: str, value: float | None) -> bool:
         op, bound = TARGETS[name]
         return value is not None and (value <= bound if op == "<=" else value >= bound)
@@ -456,6 +481,8 @@ def _check_targets(m: Mapping[str, Any]) -> dict[str, Any]:
                     continue  # without a signature library no kind is named
                 checks[f"{fault}:{sev}:{name}"] = ok(name, e[name])
         checks[f"{fault}:spearman"] = ok("spearman", entry["spearman"]["per_robot_mean"])
+    if sizes:
+        checks.update(_size_checks(m.get("quantify") or {}))
     return {"all_met": all(checks.values()), "checks": checks}
 
 
