@@ -124,8 +124,8 @@ def signatures_build(
     spec: Annotated[Path, typer.Argument(help="Robot spec (TOML) with its drive file beside "
                                          "it.", metavar="SPEC")],
     robots: Annotated[int, typer.Option("--robots", min=1, help="Robots in the simulated "
-                                        "training fleet (8: the UR5's and Panda's shipped "
-                                        "libraries; fewer build faster and classify and "
+                                        "training fleet (12: the UR5's shipped library, 8: "
+                                        "the Panda's; fewer build faster and classify and "
                                         "size less surely).")] = 8,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Worker processes.")] = 1,
     posture: Annotated[str | None, typer.Option(
