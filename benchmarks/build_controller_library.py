@@ -20,6 +20,7 @@ import dataclasses
 import time
 from pathlib import Path
 
+from jointscope.monitor.quantify import TRAINING_SIZE_SCATTER
 from jointscope.monitor.signatures import train_library, training_suite
 
 OUT = (Path(__file__).resolve().parents[1] / "src" / "jointscope" / "monitor" / "data"
@@ -31,7 +32,10 @@ def main() -> None:
     parser.add_argument("-j", "--jobs", type=int, default=1)
     args = parser.parse_args()
     start = time.perf_counter()
-    suite = dataclasses.replace(training_suite(), response_set="controller", changes=())
+    # Fault sizes scattered around the severities, as every size training fleet's
+    # (quantify.TRAINING_SIZE_SCATTER: intervals fitted on tied sizes came out too narrow).
+    suite = dataclasses.replace(training_suite(), response_set="controller", changes=(),
+                                size_scatter=TRAINING_SIZE_SCATTER)
     # One centroid per class (by_severity=False), as this library has been since it was
     # first built: the two-link classes are right in every benchmark visit with them.
     lib = train_library(suite, workers=args.jobs, sizes=True, by_severity=False)
