@@ -156,11 +156,10 @@ def _upper95(k: int, n: int) -> float:
 def _interval95(k: int, n: int) -> tuple[float, float]:
     """Two-sided 95 % Clopper–Pearson interval of a rate seen k times in n: how far a
     measured coverage may be from the true one by the sampling of n visits alone."""
-    from scipy.stats import beta
+    from scipy.stats import binomtest
 
-    lo = 0.0 if k == 0 else float(beta.ppf(0.025, k, n - k + 1))
-    hi = 1.0 if k >= n else float(beta.ppf(0.975, k + 1, n - k))
-    return lo, hi
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="exact")
+    return float(ci.low), float(ci.high)
 
 
 def spearman(x: Sequence[float], y: Sequence[float]) -> float:
