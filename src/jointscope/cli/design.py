@@ -167,7 +167,7 @@ def signatures_build(
     controller); the engine finds it in
     the folders of $JOINTSCOPE_SIGNATURES and in the user's library folder (--install) and
     gives a robot, of its model's libraries whose sensors it has, the accelerometers' before
-    the controller's. A 6-axis model with 8 robots: about 2000 tests, 12 minutes on 2
+    the controller's. A 6-axis model with 8 robots: about 2000 tests, 9 minutes on 2
     cores. Examples:
 
       jointscope signatures build examples/robots/ur5.toml --posture 0,-90,0,-90,0,0 -j 2
