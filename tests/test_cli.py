@@ -129,6 +129,24 @@ def test_simulate_repeat_and_analyze(tmp_path):
     assert res.returncode == 0 and set(json.loads(res.stdout)["channels"]) == set("ABCD")
 
 
+def test_progress_on_a_pipe_is_a_line_per_tenth(tmp_path):
+    # stderr is a pipe here: no bar (Rich cannot draw one there) but plain lines a log keeps.
+    res = run("simulate", str(EXAMPLES / "healthy.toml"), "-o", str(tmp_path / "t.h5"),
+              "--repeat", "2")
+    assert res.returncode == 0, res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if ln.startswith("simulating: ")]
+    assert [ln.split(" (")[0] for ln in lines] == ["simulating: 1/2", "simulating: 2/2"]
+    assert "about" in lines[0] and " left" in lines[0] and "left" not in lines[1]
+    assert "\x1b" not in res.stderr
+
+
+def test_durations_read_as_people_write_them():
+    from jointscope.cli.common import _duration
+
+    assert [_duration(s) for s in (0.4, 42, 185, 3725)] == ["0 s", "42 s", "3 min 5 s",
+                                                            "1 h 02 min"]
+
+
 @pytest.mark.parametrize(
     ("args", "match"),
     [

@@ -359,8 +359,65 @@ def pick_robot(option: str | None, positional: str | None, *, required: bool) ->
     return robot
 
 
+class _LineProgress:
+    """Progress for a stderr that is not a terminal (a log file, CI): instead of a bar
+    (which Rich cannot draw there), a line at every tenth of the work with the time taken
+    and an estimate of the time left. The part of Rich's ``Progress`` the commands use."""
+
+    STEPS = 10
+
+    def __init__(self) -> None:
+        self._tasks: dict[int, list] = {}
+
+    def __enter__(self) -> _LineProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def add_task(self, description: str, total: float | None = None) -> int:
+        import time
+
+        task = len(self._tasks)
+        self._tasks[task] = [description, total or 0, 0, 0, time.monotonic()]
+        return task
+
+    def advance(self, task: int, advance: float = 1) -> None:
+        self.update(task, completed=self._tasks[task][2] + advance)
+
+    def update(self, task: int, *, completed: float) -> None:
+        import time
+
+        description, total, _, printed, start = state = self._tasks[task]
+        state[2] = completed
+        if not total:
+            return
+        step = int(self.STEPS * min(completed, total) / total)
+        if step <= printed:
+            return
+        state[3] = step
+        elapsed = time.monotonic() - start
+        left = elapsed * (total - completed) / completed if completed < total else 0.0
+        tail = "" if completed >= total else f", about {_duration(left)} left"
+        ui.err.print(f"{description}: {completed:g}/{total:g} ({100 * completed / total:.0f} "
+                     f"%), {_duration(elapsed)}{tail}", soft_wrap=True, highlight=False)
+
+
+def _duration(seconds: float) -> str:
+    """``42 s``, ``3 min 5 s``, ``1 h 02 min``."""
+    s = round(seconds)
+    if s < 60:
+        return f"{s} s"
+    if s < 3600:
+        return f"{s // 60} min {s % 60} s"
+    return f"{s // 3600} h {s % 3600 // 60:02d} min"
+
+
 def _progress(*, hidden: bool):
-    """A transient progress bar on stderr (none with -q, or when ``hidden``)."""
+    """A transient progress bar on stderr (none with -q, or when ``hidden``); on a stderr
+    that is not a terminal, a line at every tenth (:class:`_LineProgress`)."""
+    if not (hidden or ui.quiet) and not ui.err.is_terminal:
+        return _LineProgress()
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
