@@ -20,10 +20,13 @@ region ((|G|/|G_peak|)²), over all sensors. The rule: **backlash if the resonan
 down** (Δ < −:data:`SHIFT_THRESHOLD`), else friction. Δ and ε are reported with it.
 
 The dependence on excitation level (both effects fade as the amplitude grows; friction's
-as 1/A, backlash's as δ/A) needs tests at two amplitudes, which the benchmark's visits do
-not have; it is not used. Evaluated on the two-link twin's and the UR5's and Panda's
-fleets (docs/validation.md, ``benchmarks/kind_rule.py``): right in 80 %, 68 % and 39 % of
-the fault visits — far weaker than a model's signature library, and on the Panda no better
+as 1/A, backlash's as δ/A) needs tests at two amplitudes; measured with a second sweep at
+half the level (``benchmarks/kind_levels.py``, validation.md) it separates the kinds no
+better than 77 % on the UR5 and is not used.
+
+The frequency-shift rule, evaluated on the two-link twin's and the UR5's and Panda's
+fleets (docs/validation.md, ``benchmarks/kind_rule.py``), is right in 80 %, 68 % and 39 %
+of the fault visits — far weaker than a model's signature library, and on the Panda no better
 than chance. The engine does not use it (a robot without a library gets no kind).
 
 A second rule, :func:`hilbert_kind`, reads the same two shapes in the change of the Hilbert
