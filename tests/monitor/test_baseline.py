@@ -119,3 +119,37 @@ def test_common_change_against_a_baseline_sees_a_shared_factor_through_the_noise
     assert healthy > 0.5  # noise alone is unlike
     # The default band runs from 1 Hz to 72 % of the top line.
     assert common_change_against(base, F, frf[0] * factor, coh[0]) < 0.2
+
+
+def test_a_test_score_weighs_its_largest_signals_more_than_the_rms():
+    """The UR5's wrist 3 backlash through the controller's signals: its effort scores 7,
+    the test's 13 other signals about 0.85 — the RMS (2.04) averages the change away, the
+    power mean of order 4 keeps it above the alert limit (3.62). A change every signal sees
+    alike scores what each signal does, as with the RMS; in general the score lies between
+    the RMS and the largest signal (the power-mean inequality)."""
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from jointscope.monitor.baseline import SCORE_ORDER, Scores
+
+    def scores(v):
+        v = np.asarray(v, dtype=float)
+        return Scores(frf=v, htf=v, indicators=v, worst_indicator=("x",) * len(v))
+
+    assert SCORE_ORDER == 4
+    one_out = [7.0] + [0.85] * 13
+    assert np.sqrt(np.mean(np.square(one_out))) == pytest.approx(2.04, abs=0.01)
+    assert scores(one_out).overall == pytest.approx(
+        ((7.0**4 + 13 * 0.85**4) / 14) ** 0.25) == pytest.approx(3.62, abs=0.01)
+    assert scores([3.2] * 14).overall == pytest.approx(3.2)
+    assert np.isnan(scores([np.nan, np.nan]).overall)
+    assert scores([np.nan, 2.0]).overall == pytest.approx(2.0)  # unscored lines left out
+
+    @given(st.lists(st.floats(0.0, 1e300), min_size=1, max_size=40))
+    def between_rms_and_largest(v):  # tiny and huge scores too: no under- or overflow
+        score = scores(v).overall
+        top = max(v)
+        rms = 0.0 if top == 0 else top * np.sqrt(np.mean(np.square(np.divide(v, top))))
+        assert rms * (1 - 1e-12) <= score <= top * (1 + 1e-12)
+
+    between_rms_and_largest()

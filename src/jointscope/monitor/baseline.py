@@ -26,6 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 
 MAD_TO_SIGMA = 1.4826
+#: The order of the power mean over sensors that is a test's score (:attr:`Scores.overall`):
+#: 2 would be the RMS; 4 weighs a change few sensors see more (method.md §10).
+SCORE_ORDER = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -189,17 +192,28 @@ class Scores:
 
     @property
     def overall(self) -> float:
-        """The test's change score: the RMS over sensors of the FRF score.
+        """The test's change score: the power mean of order 4 (:data:`SCORE_ORDER`) over
+        sensors of the FRF score, (Σ sᵢ⁴ / n)^¼.
 
-        Why this and not the largest per-sensor score: a joint fault changes the whole arm's
-        dynamics, so it moves every sensor's FRF, while the noise of the sensors is
-        independent — the RMS keeps the fault and averages the noise. On the detection
+        Why a mean and not the largest per-sensor score: a joint fault changes the whole
+        arm's dynamics, so it moves every sensor's FRF, while the noise of the sensors is
+        independent — a mean keeps the fault and averages the noise. On the detection
         benchmark the maximum over sensors and over FRF and H/G scores gave healthy sessions
-        a median 1.5 and 10 % above 3; this gives a median 0.95 and none above 2 with the
+        a median 1.5 and 10 % above 3; the RMS a median 0.95 and none above 2 with the
         same separation of the faults (validation.md). The H/G score is heavier-tailed when
         healthy (ill-conditioned lines near antiresonances) and serves localisation along
         the chain; the scalar indicators' z-scores are reported only (with 5 baseline tests
         their MAD is far below their scatter).
+
+        Why order 4 and not the RMS (order 2): a fault few signals see — the UR5's wrist 3
+        backlash through the controller's signals, in wrist 3's effort only (scores 4–7
+        among 8–14 signals near 0.85), the Panda's joint 7 friction in joint 7's effort
+        alone (7.4 among 7) — the RMS averages away (1.9–2.9), order 4 keeps above the
+        alert limit. A change every signal sees alike scores the same under either; the
+        score always lies between the RMS and the largest signal. Healthy visits score a
+        little more (median 0.94 → 0.95 on the two-link twin, 1.26 → 1.44 on the UR5's 18
+        controller signals; none above 2.6 in 960 held-out visits of six fleets;
+        method.md §10, validation.md).
         """
         return self.overall_of(None)
 
@@ -208,7 +222,13 @@ class Scores:
         baseline's order; None: all)."""
         v = self.frf if rows is None else self.frf[list(rows)]
         finite = v[np.isfinite(v)]
-        return float(np.sqrt(np.mean(finite**2))) if finite.size else float("nan")
+        if not finite.size:
+            return float("nan")
+        largest = float(np.max(np.abs(finite)))
+        if largest == 0.0:
+            return 0.0
+        # Scaled by the largest so that the fourth powers neither under- nor overflow.
+        return largest * float(np.mean((finite / largest) ** SCORE_ORDER) ** (1 / SCORE_ORDER))
 
 
 def _spectral_score(dev: np.ndarray, std: np.ndarray, weight: np.ndarray) -> np.ndarray:

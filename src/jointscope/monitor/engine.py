@@ -11,7 +11,7 @@ the fleet service's workers and the detection benchmark all call this one functi
 The decision, in order:
 
 1. scores per sensor against the baseline (``baseline.score_test``); the test's score is
-   their RMS;
+   their power mean of order 4 (``Scores.overall``);
 2. the visit: its tests, its score (the largest of its tests'), per test the common-factor
    evidence, and — with a library for the robot model — the signature diagnosis;
 3. the trend of the configuration's scores (Theil–Sen) and the condition level;
@@ -227,7 +227,7 @@ TRACKING_KINDS = ("encoder", "velocity")
 
 
 def scored_rows(spec: RobotSpec, sensors: Sequence[str], excited_joint: str) -> list[int]:
-    """The positions of ``sensors`` a test's score is the RMS over: all but the excited
+    """The positions of ``sensors`` a test's score is the mean over: all but the excited
     joint's own encoder and velocity.
 
     Why: the excited joint's velocity loop makes those two track the command — their FRF

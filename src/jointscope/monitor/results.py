@@ -146,8 +146,8 @@ class Assessment:
     level : str
         One of ``O``, ``S``, ``H``, ``E`` (:data:`jointscope.monitor.assess.LEVELS`).
     score : float
-        The test's change score (RMS over sensors of the FRF score, those of
-        ``engine.scored_rows``), baseline-normalised (≈ 1 healthy).
+        The test's change score (power mean of order 4 over sensors of the FRF score,
+        those of ``engine.scored_rows``), baseline-normalised (≈ 1 healthy).
     located_joint : str or None
         The degraded joint, None if none is located.
     confidence : float

@@ -162,10 +162,10 @@ def _trend_figure(render: _Figures, history: Sequence[Assessment], title: str) -
         [datetime.fromisoformat(a.recorded_at) for a in history], [a.score for a in history],
         alert=last.limits.alert, alarm=last.limits.alarm, emergency=last.limits.emergency,
         levels=[a.level for a in history], trend=last.trend, title=title)
-    return render(fig, "Change score of each test (RMS over the sensors of the FRF score, "
-                       "in baseline σ) against the alert and alarm limits; the dotted line "
-                       "projects the robust (Theil–Sen) trend to the alarm limit (past it, "
-                       "to the emergency limit).")
+    return render(fig, "Change score of each test (power mean of order 4 over the sensors "
+                       "of the FRF score, in baseline σ) against the alert and alarm "
+                       "limits; the dotted line projects the robust (Theil–Sen) trend to the "
+                       "alarm limit (past it, to the emergency limit).")
 
 
 def _chain_figure(render: _Figures, a: Assessment) -> dict:
