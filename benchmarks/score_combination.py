@@ -1,10 +1,12 @@
 """Benchmark: how a test's per-sensor change scores are combined into its score, on a kept
 benchmark fleet, without simulating.
 
-A test's score is the RMS over its sensors' FRF change scores (method.md §5). A fault seen
-by one signal only — the UR5's wrist 3 backlash with the controller's signals, whose gap
-shows in wrist 3's effort alone (scores 4–7, one of 16 signals) — is averaged away by it:
-one signal at s among n others near 0.85 gives √((s² + (n−1)·0.72)/n), 1.8 at s = 7. This
+A test's score was the RMS over its sensors' FRF change scores until 2026-12-22, and is now
+their power mean of order 4 (``baseline.SCORE_ORDER``, method.md §10) — chosen with this
+script. A fault seen by one signal only — the UR5's wrist 3 backlash with the controller's
+signals, whose gap shows in wrist 3's effort alone (scores 4–7, one of 16 signals) — is
+averaged away by the RMS: one signal at s among n others near 0.85 gives
+√((s² + (n−1)·0.72)/n), 1.8 at s = 7. This
 scores every kept test per sensor as the engine does (the baseline of each robot and
 excited joint from its baseline visits; the excited joint's own encoder and velocity left
 out, ``engine.scored_rows``) and compares combinations: the RMS, power means of higher
