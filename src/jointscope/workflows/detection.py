@@ -146,20 +146,24 @@ def auroc(negative: Sequence[float], positive: Sequence[float]) -> float:
     return float(greater + 0.5 * ties)
 
 
+def _clopper_pearson95(k: int, n: int, alternative: str) -> tuple[float, float]:
+    """scipy's exact (Clopper–Pearson) 95 % interval of a rate seen k times in n."""
+    from scipy.stats import binomtest
+
+    ci = binomtest(k, n, alternative=alternative).proportion_ci(confidence_level=0.95,
+                                                                method="exact")
+    return float(ci.low), float(ci.high)
+
+
 def _upper95(k: int, n: int) -> float:
     """One-sided 95 % Clopper–Pearson upper bound of a rate seen k times in n."""
-    from scipy.stats import beta
-
-    return 1.0 if k >= n else float(beta.ppf(0.95, k + 1, n - k))
+    return _clopper_pearson95(k, n, "less")[1]
 
 
 def _interval95(k: int, n: int) -> tuple[float, float]:
     """Two-sided 95 % Clopper–Pearson interval of a rate seen k times in n: how far a
     measured coverage may be from the true one by the sampling of n visits alone."""
-    from scipy.stats import binomtest
-
-    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="exact")
-    return float(ci.low), float(ci.high)
+    return _clopper_pearson95(k, n, "two-sided")
 
 
 def spearman(x: Sequence[float], y: Sequence[float]) -> float:
