@@ -18,6 +18,7 @@ import inspect
 import logging
 import os
 import sys
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -359,6 +360,18 @@ def pick_robot(option: str | None, positional: str | None, *, required: bool) ->
     return robot
 
 
+@dataclass
+class _LineTask:
+    """One task of :class:`_LineProgress`: what it does, how much there is, how much is
+    done, the tenths already printed, and when it started (``time.monotonic``)."""
+
+    description: str
+    total: float
+    completed: float = 0.0
+    printed_steps: int = 0
+    started: float = field(default_factory=time.monotonic)
+
+
 class _LineProgress:
     """Progress for a stderr that is not a terminal (a log file, CI): instead of a bar
     (which Rich cannot draw there), a line at every tenth of the work with the time taken
@@ -367,7 +380,7 @@ class _LineProgress:
     STEPS = 10
 
     def __init__(self) -> None:
-        self._tasks: dict[int, list] = {}
+        self._tasks: list[_LineTask] = []
 
     def __enter__(self) -> _LineProgress:
         return self
@@ -376,31 +389,27 @@ class _LineProgress:
         return None
 
     def add_task(self, description: str, total: float | None = None) -> int:
-        import time
-
-        task = len(self._tasks)
-        self._tasks[task] = [description, total or 0, 0, 0, time.monotonic()]
-        return task
+        self._tasks.append(_LineTask(description, total or 0.0))
+        return len(self._tasks) - 1
 
     def advance(self, task: int, advance: float = 1) -> None:
-        self.update(task, completed=self._tasks[task][2] + advance)
+        self.update(task, completed=self._tasks[task].completed + advance)
 
     def update(self, task: int, *, completed: float) -> None:
-        import time
-
-        description, total, _, printed, start = state = self._tasks[task]
-        state[2] = completed
-        if not total:
+        t = self._tasks[task]
+        t.completed = completed
+        if not t.total:
             return
-        step = int(self.STEPS * min(completed, total) / total)
-        if step <= printed:
+        step = int(self.STEPS * min(completed, t.total) / t.total)
+        if step <= t.printed_steps:
             return
-        state[3] = step
-        elapsed = time.monotonic() - start
-        left = elapsed * (total - completed) / completed if completed < total else 0.0
-        tail = "" if completed >= total else f", about {_duration(left)} left"
-        ui.err.print(f"{description}: {completed:g}/{total:g} ({100 * completed / total:.0f} "
-                     f"%), {_duration(elapsed)}{tail}", soft_wrap=True, highlight=False)
+        t.printed_steps = step
+        elapsed = time.monotonic() - t.started
+        left = elapsed * (t.total - completed) / completed if completed < t.total else 0.0
+        tail = "" if completed >= t.total else f", about {_duration(left)} left"
+        ui.err.print(f"{t.description}: {completed:g}/{t.total:g} "
+                     f"({100 * completed / t.total:.0f} %), {_duration(elapsed)}{tail}",
+                     soft_wrap=True, highlight=False)
 
 
 def _duration(seconds: float) -> str:
