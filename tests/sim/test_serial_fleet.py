@@ -75,6 +75,41 @@ def test_a_simulated_case_is_its_robot_and_its_fault():
     assert d > 0.02
 
 
+def test_non_fault_changes_are_visits_after_the_faults_and_change_the_arm_not_a_drive():
+    """A tool of a tenth of the moving mass at the flange and the forearm 20 % heavier:
+    one visit each per robot after the faults, the drives as the robot's, the response
+    changed (a heavier arm: its first locked-motor mode lower)."""
+    from jointscope.errors import ConfigError
+    from jointscope.sim.serial import build_model
+    from jointscope.sim.serial_fleet import SERIAL_CHANGES, changed_chain
+
+    s = small(changes=tuple(SERIAL_CHANGES))
+    cases = s.cases()
+    assert s.n_tests == len(cases) == len(small().cases()) + 2 * len(s.excitations)
+    changes = [c for c in cases if c.role == "change"]
+    assert {c.fault for c in changes} == set(SERIAL_CHANGES)
+    assert min(c.session for c in changes) > max(c.session for c in cases if c.role == "fault")
+    # The healthy and fault cases are the same as without changes (their seeds too).
+    assert [c for c in cases if c.role != "change"] == small().cases()
+    chain = s.robot.chain
+    assert changed_chain(chain, "payload_change", 0.1).moving_mass == pytest.approx(
+        1.1 * chain.moving_mass)
+    posture = np.deg2rad(UPRIGHT)
+    f0 = build_model(s.robot, posture).natural_frequencies()
+    for name, size in SERIAL_CHANGES.items():
+        heavier = s.robot.__class__(**{**s.robot.__dict__,
+                                       "chain": changed_chain(chain, name, size)})
+        f = build_model(heavier, posture).natural_frequencies()
+        assert f[0] < 0.99 * f0[0], name
+    a = s.simulate(next(c for c in changes if c.fault == "payload_change"))
+    b = s.simulate(next(c for c in cases if c.role == "baseline" and c.excited == a.metadata[
+        "excited_joint"]))
+    assert a.metadata["fault"] == "payload_change"
+    assert np.abs(a.samples("A") - b.samples("A")).max() > 0.02 * np.abs(b.samples("A")).max()
+    with pytest.raises(ConfigError, match="unknown change"):
+        small(changes=("paint_job",))
+
+
 def test_library_from_a_small_fleet_and_the_engine_finds_it(tmp_path, monkeypatch):
     """Two classes at one joint from one robot: the library names the joint, the centroids
     are unit vectors, and library_for finds the file by the model's name in

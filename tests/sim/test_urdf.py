@@ -83,6 +83,42 @@ def test_panda_chain_stops_where_the_fingers_branch_and_locks_them():
     assert chain.reference_posture()[3] == pytest.approx(0.5 * (-3.0718 - 0.0698))
 
 
+@pytest.mark.parametrize("urdf", [UR5, PANDA], ids=["ur5", "panda"])
+def test_a_tip_mass_adds_a_point_mass_inertia_and_weight(urdf):
+    """A point mass m at the tip's origin: ΔM = m·JᵀJ and Δg = m·Jᵀ(−g) with J that
+    point's linear Jacobian (world frame), to 1e-9; the moving mass grows by m."""
+    chain = read_chain(urdf)
+    q = chain.reference_posture() + 0.3
+    q = np.clip(q, chain.lower, chain.upper)
+    m = 1.7
+    heavy = chain.with_tip_mass(m)
+    J_lin, _, R = chain.point_jacobian(chain.tip, (0.0, 0.0, 0.0), q)
+    J = R @ J_lin
+    np.testing.assert_allclose(heavy.mass_matrix(q) - chain.mass_matrix(q), m * J.T @ J,
+                               atol=1e-9)
+    g_world = np.array(chain.model.gravity.linear)
+    np.testing.assert_allclose(heavy.gravity(q) - chain.gravity(q), -m * J.T @ g_world,
+                               atol=1e-9)
+    assert heavy.moving_mass == pytest.approx(chain.moving_mass + m)
+    assert chain.with_tip_mass(m).model is not chain.model  # the original is untouched
+    # The base's own links ride on the universe body: not moved by any joint.
+    assert chain.moving_mass == pytest.approx(sum(i.mass for i in chain.model.inertias)
+                                              - chain.model.inertias[0].mass)
+
+
+def test_a_scaled_link_scales_its_share_of_the_mass_matrix():
+    """The mass matrix is linear in a body's inertia: M(f) − M(1) = (f − 1)(M(1) − M(0))."""
+    chain = read_chain(UR5)
+    q = chain.reference_posture() + 0.2
+    M1 = chain.mass_matrix(q)
+    M0 = chain.with_link_scaled(2, 0.0).mass_matrix(q)
+    np.testing.assert_allclose(chain.with_link_scaled(2, 1.2).mass_matrix(q) - M1,
+                               0.2 * (M1 - M0), atol=1e-9)
+    assert np.abs(M1 - M0).max() > 0.1  # the forearm's share is not nothing
+    assert chain.with_link_scaled(2, 1.2).moving_mass == pytest.approx(
+        chain.moving_mass + 0.2 * chain.model.inertias[3].mass)
+
+
 def test_base_and_tip_select_part_of_the_chain():
     chain = read_chain(UR5, base="upper_arm_link", tip="wrist_2_link")
     assert chain.joint_names == ("elbow_joint", "wrist_1_joint", "wrist_2_joint")

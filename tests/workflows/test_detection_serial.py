@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("pinocchio")
 
 from jointscope.monitor.signatures import train_library
-from jointscope.sim.serial_fleet import SerialSuite
+from jointscope.sim.serial_fleet import SERIAL_CHANGES, SerialSuite
 from jointscope.workflows import detection
 
 pytestmark = pytest.mark.slow
@@ -32,7 +32,7 @@ def tiny(**kw):
 def test_a_tiny_fleet_with_its_library_and_model_free(monkeypatch, tmp_path):
     lib = train_library(tiny(seed=777, n_holdout=0), workers=1)
     monkeypatch.setattr(detection, "model_library", lambda suite: (lib, "test"))
-    out = detection.run_serial(tiny(), workers=1)
+    out = detection.run_serial(tiny(changes=tuple(SERIAL_CHANGES)), workers=1)
     assert out["model"] == "ur5" and out["library_file"] == "test"
     with_lib, free = out["with_library"], out["model_free"]
     assert set(with_lib["faults"]) == {"wrist_1_joint_friction", "wrist_1_joint_backlash"}
@@ -43,6 +43,11 @@ def test_a_tiny_fleet_with_its_library_and_model_free(monkeypatch, tmp_path):
         assert high["classification"] is not None
         assert free["faults"][fault]["high"]["classification"] is None  # no kind model-free
         assert high["thesis"] is not None
+    # The non-fault changes: one visit per robot each, reported apart from the faults.
+    for name in SERIAL_CHANGES:
+        change = with_lib["changes"][name]
+        assert change["sessions"] == 2 and 0.0 <= change["named_a_joint_fault"] <= 1.0
+        assert free["changes"][name]["sessions"] == 2
     json.dumps(out)  # JSON-ready
     # The thesis's method generalised: the first excited joint's test, every sensor.
     t = detection.ThesisMethod.of(tiny())

@@ -327,7 +327,7 @@ def _bench_serial(model: str, spec: Path | None, *, reduced: bool, robots: int |
     import json
     import time
 
-    from jointscope.sim.serial_fleet import SerialSuite
+    from jointscope.sim.serial_fleet import SERIAL_CHANGES, SerialSuite
     from jointscope.workflows.detection import BENCH_POSTURES, run_serial
 
     if spec is None:
@@ -347,7 +347,8 @@ def _bench_serial(model: str, spec: Path | None, *, reduced: bool, robots: int |
     else:
         angles = BENCH_POSTURES.get(model if spec is None else spec.stem)
     suite = SerialSuite(str(spec), posture_deg=angles, n_robots=10, n_holdout=15,
-                        response_set=sensors, size_scatter=size_scatter)
+                        response_set=sensors, size_scatter=size_scatter,
+                        changes=tuple(SERIAL_CHANGES))
     if reduced:
         suite = dataclasses.replace(suite, n_robots=2, n_holdout=2)
     if robots is not None:

@@ -18,6 +18,14 @@ two-link arm (docs/validation.md):
 * ``<joint>_backlash``: half-gap added to the gear's as a share of a precision gear's
   catalogue backlash, 3 arcmin full gap — 0.25, 0.5 and 1.
 
+Two changes that are not joint faults (every drive stays as it was), for the benchmark's
+question whether the engine names a fault that is not there (:data:`SERIAL_CHANGES`):
+
+* ``payload_change``: a tool at the flange of a tenth of the arm's moving mass (1.7 kg on
+  the UR5, 1.8 kg on the Panda) — the two-link twin's 30 % heavier payload;
+* ``link_mass_change``: the middle link (the UR5's forearm, the Panda's link 4) 20 % heavier
+  — a cable pack or a new cover.
+
 The robots are tested at one posture (``posture_deg``, default the drive file's reference).
 A gear's backlash shows only where the test's dynamic gear torque reverses the gravity load
 it carries (:mod:`jointscope.sim.design` says where); a posture with little gravity load
@@ -43,6 +51,9 @@ from jointscope.sim.fleet import CATALOGUE_HALF_GAP, Case, scattered_size
 #: Severity shares of friction (of the rated torque) and backlash (of the catalogue gap).
 FRICTION_SHARES = {"low": 0.025, "moderate": 0.05, "high": 0.10}
 BACKLASH_SHARES = {"low": 0.25, "moderate": 0.5, "high": 1.0}
+#: The changes that are not joint faults, with their size: the tool's mass as a share of the
+#: arm's moving mass, and the factor on the middle link's mass and inertia.
+SERIAL_CHANGES = {"payload_change": 0.10, "link_mass_change": 1.2}
 #: The drive parameters scattered between robots and tests.
 SCATTERED = ("gear_stiffness", "gear_damping", "motor_inertia", "coulomb_friction",
              "viscous_friction")
@@ -79,7 +90,9 @@ class SerialSuite:
     friction_shares: Mapping[str, float] = field(default_factory=lambda: FRICTION_SHARES)
     backlash_shares: Mapping[str, float] = field(default_factory=lambda: BACKLASH_SHARES)
     model_free: bool = False
-    changes: tuple[str, ...] = ()  # no non-fault changes for these models (yet)
+    #: Non-fault changes, one visit each per robot, after the faults (:data:`SERIAL_CHANGES`;
+    #: the benchmark has both, a library's training fleet none).
+    changes: tuple[str, ...] = ()
     #: The response sensors: the spec's accelerometers, the controller's own signals
     #: (``enc_``, ``vel_``, ``tau_<joint>`` of every joint), or both.
     response_set: str = "accelerometers"
@@ -100,6 +113,10 @@ class SerialSuite:
                 raise ConfigError(f"posture_deg needs {len(names)} angles, got "
                                   f"{len(self.posture_deg)}")
             object.__setattr__(self, "posture_deg", tuple(float(v) for v in self.posture_deg))
+        for name in self.changes:
+            if name not in SERIAL_CHANGES:
+                raise ConfigError(f"unknown change {name!r}; changes are "
+                                  f"{', '.join(SERIAL_CHANGES)}")
         if self.response_set not in ("accelerometers", "controller", "both"):
             raise ConfigError("response_set must be accelerometers, controller or both, got "
                               f"{self.response_set!r}")
@@ -177,7 +194,7 @@ class SerialSuite:
     def n_tests(self) -> int:
         n_faults = sum(len(v) for v in self.severities.values())
         return self.n_robots * len(self.excitations) * (self.n_baseline + self.n_holdout
-                                                        + n_faults)
+                                                        + n_faults + len(self.changes))
 
     # -- the cases -----------------------------------------------------------------------
 
@@ -190,7 +207,8 @@ class SerialSuite:
                 + [("holdout", "healthy", "healthy", 0.0)] * self.n_holdout
                 + [("fault", fault, sev, self.fault_value(fault, share))
                    for fault, levels in self.severities.items()
-                   for sev, share in levels.items()])
+                   for sev, share in levels.items()]
+                + [("change", name, "change", SERIAL_CHANGES[name]) for name in self.changes])
             for session, (role, fault, sev, value) in enumerate(conditions):
                 if role == "fault":
                     value = scattered_size(value, self.size_scatter, self.seed, r, session)
@@ -211,7 +229,10 @@ class SerialSuite:
         drives = scattered_drives(base.drives, np.random.default_rng([self.seed, case.robot, 7]),
                                   self.robot_scatter)
         drives = scattered_drives(drives, rng, self.test_scatter)
-        robot = dataclasses.replace(base, drives=drives, spec=self.robot_spec(case.robot))
+        chain = changed_chain(base.chain, case.fault, case.value) if case.role == "change" \
+            else base.chain
+        robot = dataclasses.replace(base, drives=drives, spec=self.robot_spec(case.robot),
+                                    chain=chain)
         posture = None if self.posture_deg is None else np.deg2rad(self.posture_deg)
         model = build_model(robot, posture)
         plan = self.plan(case.excited)
@@ -236,6 +257,15 @@ class SerialSuite:
                             recorded_at=case.recorded_at.isoformat(),
                             metadata={"seed": case.seed, "fault": case.fault,
                                       "severity": case.severity})
+
+
+def changed_chain(chain, change: str, size: float):
+    """The robot's chain after a non-fault change of :data:`SERIAL_CHANGES`."""
+    if change == "payload_change":
+        return chain.with_tip_mass(size * chain.moving_mass)
+    if change == "link_mass_change":
+        return chain.with_link_scaled((chain.n - 1) // 2, size)
+    raise ConfigError(f"unknown change {change!r}")
 
 
 def robot_id(model: str, index: int) -> str:

@@ -46,7 +46,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -352,6 +352,34 @@ class Chain:
         G = np.array(pin.computeGeneralizedGravityDerivatives(self.model, data,
                                                               self.configuration(angles)))
         return 0.5 * (G + G.T)
+
+    @property
+    def moving_mass(self) -> float:
+        """The mass the chain's joints move [kg] (every link beyond the base)."""
+        return float(sum(self.model.inertias[k].mass for k in range(1, self.n + 1)))
+
+    def with_tip_mass(self, mass: float) -> Chain:
+        """The chain carrying a point mass [kg] at the tip link's origin (a tool, a payload).
+
+        The mass rides on the last joint's body, so the mass matrix gains m·JᵀJ of that
+        point and gravity m·Jᵀ(−g) — nothing else of the chain changes."""
+        pin = _pin()
+        model = self.model.copy()
+        frame = model.frames[self.link_frame(self.tip)]
+        point = pin.Inertia(float(mass), np.zeros(3), np.zeros((3, 3)))
+        model.inertias[frame.parentJoint] = (model.inertias[frame.parentJoint]
+                                             + frame.placement.act(point))
+        return replace(self, model=model)
+
+    def with_link_scaled(self, k: int, factor: float) -> Chain:
+        """The chain with the body joint ``k`` (0-based) moves — its mass, centre and
+        rotational inertia — scaled by ``factor`` (a cable pack, a heavier cover)."""
+        pin = _pin()
+        model = self.model.copy()
+        body = model.inertias[k + 1]
+        model.inertias[k + 1] = pin.Inertia(factor * body.mass, np.array(body.lever),
+                                            factor * np.array(body.inertia))
+        return replace(self, model=model)
 
     def link_frame(self, link: str) -> int:
         """Pinocchio frame id of a URDF link of the chain (ConfigError if not on it)."""

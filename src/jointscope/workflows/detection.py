@@ -37,7 +37,6 @@ from jointscope.monitor.signatures import (
 )
 from jointscope.monitor.stack import TestArrays, baseline_of
 from jointscope.sim.fleet import (
-    NONFAULT_CHANGES,
     SEVERITY_RANK,
     Case,
     Suite,
@@ -425,7 +424,7 @@ def metrics(rows: Sequence[BenchTest], alert: float = 3.0, suite=None) -> dict[s
         }
         out["faults"][fault] = entry
     out["changes"] = {}
-    for name in NONFAULT_CHANGES:
+    for name in suite.changes:
         mine = [x for x in ss if x.fault == name]
         if mine:
             out["changes"][name] = {
