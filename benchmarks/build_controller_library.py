@@ -38,7 +38,8 @@ def main() -> None:
                                 size_scatter=TRAINING_SIZE_SCATTER)
     # One centroid per class (by_severity=False), as this library has been since it was
     # first built: the two-link classes are right in every benchmark visit with them.
-    lib = train_library(suite, workers=args.jobs, sizes=True, by_severity=False)
+    lib = train_library(suite, workers=args.jobs, sizes=True, by_severity=False,
+                        recognition=True)
     OUT.write_bytes(lib.to_bytes())
     print(f"{OUT.name}: sensors {', '.join(lib.sensors)}; {suite.n_tests} tests in "
           f"{time.perf_counter() - start:.0f} s")

@@ -16,7 +16,7 @@ OUT = Path(__file__).resolve().parents[1] / "src/jointscope/monitor/data/twin-2l
 
 if __name__ == "__main__":
     t = time.perf_counter()
-    lib = train_library()
+    lib = train_library(recognition=True)  # its threshold from the non-fault changes
     OUT.parent.mkdir(parents=True, exist_ok=True)
     lib.save(OUT)
     print(f"{OUT}: {len(lib.faults)} classes ({', '.join(lib.faults)}), "

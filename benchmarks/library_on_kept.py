@@ -12,8 +12,8 @@ benchmark's columns wherever every visit is detected).
 
 The kept fleet's non-fault changes (payload, a heavier link: role "change") are classified
 too and reported apart: how many the library would name a joint fault. ``--threshold`` asks
-the same at another recognition threshold than :data:`~jointscope.monitor.signatures.
-RECOGNISED`.
+the same at another recognition threshold than the library's own
+(:attr:`~jointscope.monitor.signatures.SignatureLibrary.recognised`).
 
 Run:  python benchmarks/library_on_kept.py KEPT.npz LIBRARY.npz [LIBRARY.npz ...]
           [--threshold 0.6] [--json OUT]
@@ -29,12 +29,7 @@ import numpy as np
 
 from jointscope.monitor.baseline import build_baseline
 from jointscope.monitor.quantify import estimate_size, size_in_unit
-from jointscope.monitor.signatures import (
-    RECOGNISED,
-    TrainingVisit,
-    change_features,
-    read_library,
-)
+from jointscope.monitor.signatures import TrainingVisit, change_features, read_library
 from jointscope.workflows.detection import load_kept, size_metrics
 
 
@@ -80,8 +75,9 @@ def kept_training_visits(path, library, roles=("fault",)) -> list[TrainingVisit]
     return out
 
 
-def evaluate(path, library_path, threshold: float = RECOGNISED) -> dict:
+def evaluate(path, library_path, threshold: float | None = None) -> dict:
     lib = read_library(library_path)
+    threshold = lib.recognised if threshold is None else threshold
     visits, truth = fault_visits(path, lib)
     rows = []
     for (robot, fault, severity), feats in sorted(visits.items()):
@@ -137,8 +133,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("kept", type=Path)
     ap.add_argument("libraries", type=Path, nargs="+")
-    ap.add_argument("--threshold", type=float, default=RECOGNISED,
-                    help=f"recognition threshold of the similarity (default {RECOGNISED})")
+    ap.add_argument("--threshold", type=float, default=None,
+                    help="recognition threshold of the similarity (default: the library's)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     out = [evaluate(args.kept, lib, args.threshold) for lib in args.libraries]

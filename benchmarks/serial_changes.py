@@ -1,9 +1,9 @@
 """Benchmark: what the serial models' libraries make of changes that are not joint faults.
 
-The recognition threshold (:data:`jointscope.monitor.signatures.RECOGNISED`) is what keeps a
-structural change from being named a joint fault. This simulates, for each example robot
-model and sensor set, the benchmark's fleet (10 robots, the benchmark's posture and seed)
-with its five baseline visits and the two non-fault changes of
+A library's recognition threshold (:attr:`jointscope.monitor.signatures.SignatureLibrary.
+recognised`) is what keeps a structural change from being named a joint fault. This
+simulates, for each example robot model and sensor set, the benchmark's fleet (10 robots,
+the benchmark's posture and seed) with its five baseline visits and the two non-fault changes of
 :data:`jointscope.sim.serial_fleet.SERIAL_CHANGES` only — a tool of a tenth of the moving
 mass at the flange, a 20 % heavier middle link — and reports per change how many visits
 alert, and the similarity of each to the closest signature of the model's library (the
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jointscope.monitor.signatures import RECOGNISED, fleet_tests
+from jointscope.monitor.signatures import fleet_tests
 from jointscope.sim.serial_fleet import SERIAL_CHANGES, SerialSuite
 from jointscope.workflows.detection import (
     BENCH_POSTURES,
@@ -45,6 +45,7 @@ def changes_of(model: str, sensors: str, workers: int) -> dict:
     tests = list(fleet_tests(suite, workers=workers))
     visits = sessions_of(assess_fleet(suite, tests, library=library), suite)
     out = {"model": model, "sensors": sensors, "library": source, "tests": len(tests),
+           "threshold": library.recognised,
            "seconds": round(time.perf_counter() - start, 1), "changes": {}}
     for name in SERIAL_CHANGES:
         mine = [v for v in visits if v.fault == name]
@@ -73,11 +74,11 @@ def main() -> None:
                   f"{Path(r['library']).name if r['library'] else 'none'}):")
             for name, c in r["changes"].items():
                 s = c["similarities"]
-                named = sum(v >= RECOGNISED for v in s)
+                named = sum(v >= r["threshold"] for v in s)
                 print(f"  {name}: alerted {c['alerted']:.0%} (median score "
                       f"{c['score_median']:.1f}); closest signature "
                       f"{min(s, default=float('nan')):.2f}–{max(s, default=float('nan')):.2f}"
-                      f", {named} of {len(s)} at or above {RECOGNISED}")
+                      f", {named} of {len(s)} at or above the library's {r['threshold']:.2f}")
             if args.json:
                 args.json.write_text(json.dumps(out, indent=1))
 

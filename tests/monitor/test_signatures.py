@@ -90,6 +90,45 @@ def test_a_library_whose_prototypes_do_not_match_its_classes_is_refused():
         SignatureLibrary.from_bytes(bad.to_bytes())
 
 
+def test_a_library_carries_its_own_recognition_threshold():
+    """A diagnosis is recognised from the library's threshold, which its file keeps; a file
+    without one (made before it existed) gets the old constant, a bad one is refused."""
+    import dataclasses
+    import io
+    import json
+
+    from jointscope.monitor.signatures import RECOGNISED, Diagnosis
+
+    sessions = [("a", "j", "friction", {"x": np.eye(4)[0]}),
+                ("b", "k", "backlash", {"x": np.eye(4)[1]})]
+    lib = build_library("m", ["A"], ["x"], sessions, edges=(0, 1, 2, 3, 4))
+    assert lib.recognised == RECOGNISED == 0.7
+    halfway = {"x": np.array([0.8, 0.0, 0.6, 0.0])}  # cosine 0.8 to "a"
+    assert lib.classify(halfway).recognised
+    strict = dataclasses.replace(lib, recognised=0.85)
+    d = strict.classify(halfway)
+    assert d.similarity == pytest.approx(0.8) and d.threshold == 0.85 and not d.recognised
+    assert SignatureLibrary.from_bytes(strict.to_bytes()).recognised == 0.85
+    again = Diagnosis.from_dict(d.to_dict())
+    assert (again.threshold, again.recognised) == (0.85, False)
+    old = d.to_dict()
+    del old["threshold"]  # stored by an earlier version
+    assert Diagnosis.from_dict(old).threshold == RECOGNISED
+
+    def with_meta(**changes):
+        with np.load(io.BytesIO(lib.to_bytes())) as z:
+            meta = {**json.loads(str(z["meta"])), **changes}
+            meta = {k: v for k, v in meta.items() if v is not None}
+            buf = io.BytesIO()
+            np.savez_compressed(buf, meta=np.array(json.dumps(meta)), centroids=z["centroids"])
+        return buf.getvalue()
+
+    assert SignatureLibrary.from_bytes(with_meta(recognised=None)).recognised == RECOGNISED
+    for bad in (1.5, 0, "high", True, float("nan")):
+        with pytest.raises(ValueError, match="recognition threshold"):
+            SignatureLibrary.from_bytes(with_meta(recognised=bad))
+
+
 def test_the_shipped_twin_library_is_there_and_complete():
     lib = builtin_library("twin-2link")
     assert lib is not None

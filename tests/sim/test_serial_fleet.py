@@ -110,6 +110,26 @@ def test_non_fault_changes_are_visits_after_the_faults_and_change_the_arm_not_a_
         small(changes=("paint_job",))
 
 
+def test_the_recognition_threshold_keeps_the_training_fleets_changes_out():
+    """The threshold is the closest the fleet's non-fault changes come to a signature plus
+    the margin (or the floor): none of them is then recognised, and its fault visits are."""
+    s = small(friction_shares={"high": 0.1}, backlash_shares={"high": 1.0})
+    lib = sig.train_library(s, workers=1)
+    threshold, sims = sig.recognition_threshold(lib, s, workers=1)
+    assert len(sims) == 2 * s.n_robots  # a tool at the flange, a heavier forearm
+    assert threshold == pytest.approx(max(sig.RECOGNITION_FLOOR,
+                                          max(sims) + sig.RECOGNITION_MARGIN))
+    assert all(v < threshold for v in sims)
+    changes = sig.training_visits(s.changes_only(), workers=1, roles=("change",))
+    assert {v.fault for v in changes} == {"payload_change", "link_mass_change"}
+    assert all(v.joint == "" and v.kind == "" for v in changes)
+    calibrated = sig.train_library(s, workers=1, recognition=True)
+    assert calibrated.recognised == pytest.approx(threshold)
+    np.testing.assert_array_equal(calibrated.centroids, lib.centroids)
+    for v in sig.training_visits(s, workers=1):
+        assert calibrated.classify(v.features).recognised, v.fault
+
+
 def test_library_from_a_small_fleet_and_the_engine_finds_it(tmp_path, monkeypatch):
     """Two classes at one joint from one robot: the library names the joint, the centroids
     are unit vectors, and library_for finds the file by the model's name in
@@ -193,7 +213,9 @@ def test_signatures_build_writes_the_library_beside_the_spec(tmp_path):
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
     assert out["library"] == str(tmp_path / "ur5.signatures.npz")
-    assert out["tests"] == 1 * 1 * (5 + 6) and len(out["classes"]) == 2
+    # The faults' fleet, then its robot's baselines and two non-fault changes again.
+    assert out["tests"] == 1 * 1 * (5 + 6) + 1 * 1 * (5 + 2) and len(out["classes"]) == 2
+    assert 0.5 <= out["recognised"] < 1
     assert out["sensor_set"] == "accelerometers" and out["size_relations"] == 2
     assert out["size_scatter"] == 0.2
     lib = sig.read_library(tmp_path / "ur5.signatures.npz")

@@ -162,12 +162,15 @@ def signatures_build(
     makes for it — and keeps each fault's change pattern, per class and severity, in the
     library the engine classifies with (which joint, friction or backlash). The library
     also carries each fault's size relation (added friction in N·m, backlash gap in
-    arcmin, with a 90 % interval), fitted on the same visits. Written as
+    arcmin, with a 90 % interval), fitted on the same visits, and its recognition
+    threshold: each robot is also simulated with a heavier tool and a heavier middle link
+    (changes, not joint faults), and a change is taken for a fault only from a similarity
+    above the closest they came (+0.1). Written as
     <model>.signatures.npz beside SPEC (<model>.controller.signatures.npz for --sensors
     controller); the engine finds it in
     the folders of $JOINTSCOPE_SIGNATURES and in the user's library folder (--install) and
     gives a robot, of its model's libraries whose sensors it has, the accelerometers' before
-    the controller's. A 6-axis model with 8 robots: about 2000 tests, 9 minutes on 2
+    the controller's. A 6-axis model with 8 robots: about 2300 tests, 10 minutes on 2
     cores. Examples:
 
       jointscope signatures build examples/robots/ur5.toml --posture 0,-90,0,-90,0,0 -j 2
@@ -209,10 +212,11 @@ def signatures_build(
     for joint in suite.excitations:
         suite.plan(joint)  # a posture the design refuses fails here, before the fleet
     start = time.perf_counter()
+    total = suite.n_tests + suite.changes_only().n_tests
     with _progress(hidden=json_out) as progress:
-        task = progress.add_task(f"simulating the {suite.model} fleet", total=suite.n_tests)
-        lib = train_library(suite, workers=jobs, sizes=True,
-                            on_test=lambda done, total: progress.update(task, completed=done))
+        task = progress.add_task(f"simulating the {suite.model} fleet", total=total)
+        lib = train_library(suite, workers=jobs, sizes=True, recognition=True,
+                            on_test=lambda done, _: progress.update(task, completed=done))
     seconds = time.perf_counter() - start
     write_atomically(path, lib.to_bytes())
     installed = None
@@ -223,8 +227,9 @@ def signatures_build(
         shutil.copyfile(path, installed)
     if json_out:
         render.print_json({"library": str(path), "installed": None if installed is None
-                           else str(installed), "model": lib.model, "tests": suite.n_tests,
+                           else str(installed), "model": lib.model, "tests": total,
                            "robots": robots, "jobs": jobs, "seconds": round(seconds, 1),
+                           "recognised": lib.recognised,
                            "classes": list(lib.faults), "sessions_per_class": lib.n_sessions,
                            "excitations": list(lib.excitations), "sensors": list(lib.sensors),
                            "sensor_set": sensors, "size_scatter": size_scatter,
@@ -232,8 +237,10 @@ def signatures_build(
                            "posture_deg": None if angles is None else angles})
         return
     _info(f"{lib.model}: {len(lib.faults)} fault classes from {lib.n_sessions} visits each "
-          f"({suite.n_tests} tests in {seconds:.0f} s on {jobs} "
-          f"{'process' if jobs == 1 else 'processes'}); written to {path}")
+          f"({total} tests in {seconds:.0f} s on {jobs} "
+          f"{'process' if jobs == 1 else 'processes'}); a change is taken for one of them "
+          f"from a similarity of {lib.recognised:.2f} (its non-fault changes stay below); "
+          f"written to {path}")
     where = str(installed) if installed else (
         f"set {LIBRARY_PATH_ENV}={path.parent.resolve()} for the engine to use it (or "
         "--install)")

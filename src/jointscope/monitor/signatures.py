@@ -38,11 +38,20 @@ from jointscope.monitor.baseline import Baseline, _log_abs
 if TYPE_CHECKING:
     from jointscope.monitor.quantify import SizeModel
 
-#: Cosine similarity below which a change is not recognised as any fault of the library.
-#: On the detection benchmark every fault visit scores ≥ 0.74 (moderate and high ≥ 0.815),
-#: while a 30 % heavier payload or a 10 % softer link 2 — changes, not joint faults — score
-#: 0.45–0.64 (validation.md).
+#: Cosine similarity below which a change is not recognised as any fault of the library,
+#: for a library that does not carry its own (:attr:`SignatureLibrary.recognised`; files
+#: made before 2026-12-22). On the two-link benchmark every fault visit scores ≥ 0.74
+#: (moderate and high ≥ 0.815), while a 30 % heavier payload or a 10 % softer link 2 —
+#: changes, not joint faults — score 0.45–0.64 (validation.md).
 RECOGNISED = 0.7
+#: A library's own threshold (:func:`recognition_threshold`): the closest any non-fault
+#: change of its training fleet came to one of its signatures, plus this margin — twice
+#: the largest amount by which a benchmark fleet's changes came closer than the training
+#: fleet's did, of six libraries (+0.051, the Panda's controller library; validation.md) …
+RECOGNITION_MARGIN = 0.1
+#: … and never below this floor: a cosine of 0.5 is 60° apart, as near to orthogonal as to
+#: the class.
+RECOGNITION_FLOOR = 0.5
 
 #: Band edges of the change features [Hz]: 2 Hz wide from 0.5 Hz.
 DEFAULT_EDGES = tuple(float(v) for v in np.arange(0.5, 52.0, 2.0))
@@ -114,6 +123,8 @@ class Diagnosis:
         The robot model of the library.
     excitations : tuple of str
         The excited joints of the visit's tests that were compared.
+    threshold : float
+        The library's recognition threshold (:attr:`SignatureLibrary.recognised`).
     """
 
     fault: str
@@ -124,11 +135,12 @@ class Diagnosis:
     similarities: Mapping[str, float]
     library: str = ""
     excitations: tuple[str, ...] = ()
+    threshold: float = RECOGNISED
 
     @property
     def recognised(self) -> bool:
-        """The change looks like this fault (similarity ≥ :data:`RECOGNISED`)."""
-        return self.similarity >= RECOGNISED
+        """The change looks like this fault (similarity ≥ the library's threshold)."""
+        return self.similarity >= self.threshold
 
     @property
     def confidence(self) -> float:
@@ -139,6 +151,7 @@ class Diagnosis:
         return {"method": "signature", "library": self.library, "fault": self.fault,
                 "joint": self.joint, "kind": self.kind, "similarity": self.similarity,
                 "margin": self.margin, "recognised": self.recognised,
+                "threshold": self.threshold,
                 "confidence": self.confidence, "similarities": dict(self.similarities),
                 "excitations": list(self.excitations)}
 
@@ -151,7 +164,8 @@ class Diagnosis:
             margin = c * (1 - sim) / (1 - c) if c < 1 else 0.0
         return cls(d["fault"], d["joint"], d["kind"], sim, float(margin),
                    dict(d.get("similarities") or {}), d.get("library", ""),
-                   tuple(d.get("excitations") or ()))
+                   tuple(d.get("excitations") or ()),
+                   float(d.get("threshold", RECOGNISED)))  # earlier versions: the constant
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,6 +200,11 @@ class SignatureLibrary:
         made before 2026-12-22).
     prototype_faults : tuple of str
         The class of each prototype.
+    recognised : float
+        The similarity from which a visit's change is taken for one of the library's faults:
+        set by :func:`recognition_threshold` from the non-fault changes (a heavier tool, a
+        heavier link) of the training fleet, which it keeps below; :data:`RECOGNISED` for
+        a file made before 2026-12-22.
     """
 
     model: str
@@ -200,6 +219,12 @@ class SignatureLibrary:
     sizes: SizeModel | None = None
     prototypes: np.ndarray | None = None
     prototype_faults: tuple[str, ...] = ()
+    recognised: float = RECOGNISED
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.recognised, float) and 0.0 < self.recognised < 1.0):
+            raise ValueError(f"its recognition threshold {self.recognised!r} is not a "
+                             "number between 0 and 1")
 
     def classify(self, features: Mapping[str, np.ndarray]) -> Diagnosis:
         """Diagnose a session from its per-excitation feature vectors (``{excited joint:
@@ -224,14 +249,16 @@ class SignatureLibrary:
         return Diagnosis(self.faults[best], self.joints[best], self.kinds[best],
                          float(sims[best]), margin,
                          {k: float(v) for k, v in zip(self.faults, sims, strict=True)},
-                         library=self.model, excitations=tuple(present))
+                         library=self.model, excitations=tuple(present),
+                         threshold=self.recognised)
 
     # -- persistence ---------------------------------------------------------------------
 
     def to_bytes(self) -> bytes:
         meta = {"model": self.model, "sensors": self.sensors, "excitations": self.excitations,
                 "edges": self.edges, "faults": self.faults, "joints": self.joints,
-                "kinds": self.kinds, "n_sessions": self.n_sessions}
+                "kinds": self.kinds, "n_sessions": self.n_sessions,
+                "recognised": self.recognised}
         if self.sizes is not None:
             meta["sizes"] = json.loads(self.sizes.to_json())
         arrays = {"centroids": self.centroids}
@@ -264,10 +291,17 @@ class SignatureLibrary:
                    faults=tuple(meta["faults"]), joints=tuple(meta["joints"]),
                    kinds=tuple(meta["kinds"]), centroids=centroids,
                    n_sessions=int(meta["n_sessions"]), sizes=sizes, prototypes=prototypes,
-                   prototype_faults=owners if prototypes is not None else ())
+                   prototype_faults=owners if prototypes is not None else (),
+                   recognised=_threshold(meta.get("recognised", RECOGNISED)))
 
     def save(self, path: str | Path) -> None:
         Path(path).write_bytes(self.to_bytes())
+
+
+def _threshold(value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"its recognition threshold {value!r} is not a number")
+    return float(value)
 
 
 def _unit_rows(a: np.ndarray) -> np.ndarray:
@@ -487,10 +521,13 @@ class TrainingVisit:
 
 def training_visits(suite, *, workers: int | None = None,
                     on_test: Callable[[int, int], None] | None = None,
-                    edges: Sequence[float] = DEFAULT_EDGES) -> list[TrainingVisit]:
+                    edges: Sequence[float] = DEFAULT_EDGES,
+                    roles: tuple[str, ...] = ("fault",)) -> list[TrainingVisit]:
     """Simulate a training fleet and return its faulty visits' change features.
 
-    Each robot's baseline is built from its tests that are not faults, as the store would.
+    Each robot's baseline is built from its tests of no role in ``roles``, as the store
+    would. ``roles=("change",)``: the non-fault changes' visits instead (their joint and
+    kind "").
     """
     from jointscope.monitor.stack import TestArrays, baseline_of
 
@@ -499,7 +536,7 @@ def training_visits(suite, *, workers: int | None = None,
     faulty: dict[tuple[int, int], dict] = {}
     for case, result in fleet_tests(suite, workers=workers, on_test=on_test):
         arrays = TestArrays.from_result(result, sensors)
-        if case.role == "fault":
+        if case.role in roles:
             faulty.setdefault((case.robot, case.session), {"case": case})[case.excited] = arrays
         else:
             # Note: the non-fault changes (payload, link stiffness) of the suite count as
@@ -513,22 +550,55 @@ def training_visits(suite, *, workers: int | None = None,
         feats = {e: change_features(entry[e].f, entry[e].frf, entry[e].coherence,
                                     baselines[(case.robot, e)], edges)
                  for e in suite.excitations}
-        visits.append(TrainingVisit(case.robot, case.fault, suite.fault_joint(case.fault),
-                                    suite.fault_kind(case.fault), case.value, feats,
-                                    case.severity))
+        fault = case.role == "fault"
+        visits.append(TrainingVisit(case.robot, case.fault,
+                                    suite.fault_joint(case.fault) if fault else "",
+                                    suite.fault_kind(case.fault) if fault else "",
+                                    case.value, feats, case.severity))
     return visits
+
+
+def recognition_threshold(library: SignatureLibrary, suite, *, workers: int | None = None,
+                          on_test: Callable[[int, int], None] | None = None
+                          ) -> tuple[float, list[float]]:
+    """The library's recognition threshold from its training fleet's non-fault changes.
+
+    ``suite.changes_only()`` — the training robots with their baseline visits and one
+    visit per change that is not a joint fault (a heavier tool or payload, a heavier or
+    softer link) — is simulated; each change visit is classified, and the threshold is
+    the highest similarity any of them reaches plus :data:`RECOGNITION_MARGIN`, at least
+    :data:`RECOGNITION_FLOOR`. Why per library: how close a structural change comes to a
+    joint fault's pattern depends on the model and on the sensors (the UR5's forearm 20 %
+    heavier reaches 0.74 with its accelerometers and 0.54 with its controller's signals,
+    validation.md), so one constant is either too high for one or too low for another.
+
+    Returns
+    -------
+    threshold : float
+    similarities : list of float
+        Each change visit's similarity to its closest class.
+    """
+    visits = training_visits(suite.changes_only(), workers=workers, on_test=on_test,
+                             edges=library.edges, roles=("change",))
+    if not visits:
+        raise ValueError("the fleet has no non-fault changes to set the threshold with")
+    sims = [library.classify(v.features).similarity for v in visits]
+    return max(RECOGNITION_FLOOR, max(sims) + RECOGNITION_MARGIN), sims
 
 
 def train_library(suite=None, *, workers: int | None = None,
                   on_test: Callable[[int, int], None] | None = None,
-                  sizes: bool = False, by_severity: bool = True) -> SignatureLibrary:
+                  sizes: bool = False, by_severity: bool = True,
+                  recognition: bool = False) -> SignatureLibrary:
     """Simulate a training fleet of the twin and make the signature library of its faults.
 
     Every faulty visit's change features (all its excitations) go into its class's
     centroid (with ``by_severity`` also into its class's prototype of that severity). With
     ``sizes``, the library also carries the size relations fitted on the same
     visits (:func:`jointscope.monitor.quantify.fit_sizes`; the suite gives each joint's
-    rated torque). Default fleet: :func:`training_suite`.
+    rated torque). With ``recognition``, its recognition threshold is set from the same
+    robots' non-fault changes (:func:`recognition_threshold`; ``on_test`` then counts on
+    past the fleet's own tests). Default fleet: :func:`training_suite`.
     """
     suite = suite or training_suite()
     visits = training_visits(suite, workers=workers, on_test=on_test)
@@ -539,6 +609,12 @@ def train_library(suite=None, *, workers: int | None = None,
         from jointscope.monitor.quantify import fit_sizes
 
         lib = replace(lib, sizes=fit_sizes(lib, visits, suite.rated_torque))
+    if recognition:
+        done = suite.n_tests
+        threshold, _ = recognition_threshold(
+            lib, suite, workers=workers,
+            on_test=None if on_test is None else lambda k, n: on_test(done + k, done + n))
+        lib = replace(lib, recognised=threshold)
     return lib
 
 

@@ -20,7 +20,6 @@ from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescap
 from jointscope import __version__
 from jointscope.monitor.assess import LEVEL_TEXT
 from jointscope.monitor.results import Assessment, TestSummary, verdict
-from jointscope.monitor.signatures import RECOGNISED
 from jointscope.monitor.stack import SensorSpectra
 from jointscope.report import figures
 from jointscope.report.tables import SUMMARY_TITLES, fmt, summary_keys
@@ -74,7 +73,6 @@ def _render(template: str, **context: Any) -> str:
         **context)
 
 
-_env.globals["recognised"] = RECOGNISED
 _env.globals["level_text"] = LEVEL_TEXT
 
 

@@ -21,7 +21,7 @@ Severities are physical (docs/validation.md):
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime, timedelta
 
 import numpy as np
@@ -123,6 +123,12 @@ class Suite:
 
     # The suite protocol the signature training and the detection benchmark use (shared
     # with :class:`jointscope.sim.serial_fleet.SerialSuite`).
+
+    def changes_only(self) -> Suite:
+        """The same robots with their baseline visits and one visit per non-fault change,
+        no faults (:func:`jointscope.monitor.signatures.recognition_threshold`)."""
+        return replace(self, n_holdout=0, severities={},
+                                   changes=tuple(NONFAULT_CHANGES))
 
     @property
     def model(self) -> str:

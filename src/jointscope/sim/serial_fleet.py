@@ -186,6 +186,13 @@ class SerialSuite:
             data["model"] = model
         return RobotSpec.from_dict(data)
 
+    def changes_only(self) -> SerialSuite:
+        """The same robots with their baseline visits and one visit per non-fault change
+        (:data:`SERIAL_CHANGES`), no faults: what a library's recognition threshold is set
+        from (:func:`jointscope.monitor.signatures.recognition_threshold`)."""
+        return dataclasses.replace(self, n_holdout=0, friction_shares={}, backlash_shares={},
+                                   changes=tuple(SERIAL_CHANGES))
+
     def plan(self, joint: str) -> TestPlan:
         """The plan of the test exciting ``joint``: designed for the nominal robot."""
         return _plan(str(Path(self.spec).resolve()), joint, self.posture_deg)

@@ -395,6 +395,11 @@ def metrics(rows: Sequence[BenchTest], alert: float = 3.0, suite=None) -> dict[s
                 "classification": float(np.mean([x.kind == suite.fault_kind(fault)
                                                  for x in pos]))
                 if any(x.has_kind for x in pos) else None,  # None: no signature library
+                # The joint the engine names (signature, common factor, the controller's
+                # signals or the chain rule; none below the alert limit): what the
+                # maintenance team is told, where "localisation" is the library's alone.
+                "localisation_engine": float(np.mean([x.located_joint == suite.fault_joint(fault)
+                                                      for x in pos])),
                 "localisation_common": float(np.mean(common)),
                 "localisation_common_detected": float(np.mean(common[detected]))
                 if detected.any() else None,
