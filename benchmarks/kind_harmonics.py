@@ -42,7 +42,7 @@ from jointscope.plan import TestPlan
 from jointscope.signal.excitation import sweep_phase
 from jointscope.sim.fleet import Suite
 from jointscope.sim.serial_fleet import SerialSuite
-from kind_levels import N_HEALTHY, SEVERITIES, best_line, own_test_cases
+from kind_levels import N_HEALTHY, SEVERITIES, best_line, own_test_cases, plot
 
 ROOT = Path(__file__).resolve().parents[1]
 ORDERS = (1, 2, 3, 4, 5)
@@ -132,28 +132,6 @@ def visit_points(results) -> list[dict]:
     return points
 
 
-def plot(points: list[dict], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 5.0))
-    for kind, colour in (("friction", "tab:red"), ("backlash", "tab:blue")):
-        for sev, marker in zip(SEVERITIES, "os^", strict=True):
-            p = [(q["h3"], q["h2"]) for q in points if q["kind"] == kind and q["severity"] == sev]
-            if p:
-                ax.scatter(*zip(*p, strict=True), c=colour, marker=marker, s=22,
-                           label=f"{kind}, {sev}")
-    ax.axhline(0, color="0.7", lw=0.8)
-    ax.axvline(0, color="0.7", lw=0.8)
-    ax.set_xlabel("3rd harmonic: ln P3/P1 − healthy's")
-    ax.set_ylabel("2nd harmonic: ln P2/P1 − healthy's")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spec", default=str(ROOT / "examples/robots/ur5.toml"),
@@ -231,7 +209,9 @@ def main() -> None:
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
     if args.plot:
-        plot(points, args.plot)
+        plot(points, args.plot, x="h3", y="h2",
+             xlabel="3rd harmonic: ln P3/P1 − healthy's",
+             ylabel="2nd harmonic: ln P2/P1 − healthy's")
 
 
 if __name__ == "__main__":

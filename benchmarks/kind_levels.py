@@ -158,7 +158,10 @@ def best_line(points: list[dict]) -> float:
     return float(best)
 
 
-def plot(points: list[dict], path: Path) -> None:
+def plot(points: list[dict], path: Path, x: str = "change", y: str = "level",
+         xlabel: str = "change today: median ln|G_standard / G_baseline| (resonant lines)",
+         ylabel: str = "level dependence: median ln|G_low / G_standard| − healthy's") -> None:
+    """The fault visits in the (``x``, ``y``) plane, by kind (colour) and severity (marker)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -167,15 +170,14 @@ def plot(points: list[dict], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6.4, 5.0))
     for kind, colour in (("friction", "tab:red"), ("backlash", "tab:blue")):
         for sev, marker in zip(SEVERITIES, "os^", strict=True):
-            p = [(q["change"], q["level"]) for q in points
-                 if q["kind"] == kind and q["severity"] == sev]
+            p = [(q[x], q[y]) for q in points if q["kind"] == kind and q["severity"] == sev]
             if p:
                 ax.scatter(*zip(*p, strict=True), c=colour, marker=marker, s=22,
                            label=f"{kind}, {sev}")
     ax.axhline(0, color="0.7", lw=0.8)
     ax.axvline(0, color="0.7", lw=0.8)
-    ax.set_xlabel("change today: median ln|G_standard / G_baseline| (resonant lines)")
-    ax.set_ylabel("level dependence: median ln|G_low / G_standard| − healthy's")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=90)

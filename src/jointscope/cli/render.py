@@ -32,8 +32,8 @@ def _days(t: float | None, unit: str = "") -> str:
     return "—" if t is None else ("now" if t == 0 else f"{t:.0f}{unit}")
 
 
-def _pct(v: float | None) -> str:
-    return "—" if v is None else f"{100 * v:.0f} %"
+def _pct(v: float | None, digits: int = 0) -> str:
+    return "—" if v is None else f"{100 * v:.{digits}f} %"
 
 
 # -- analysis ---------------------------------------------------------------------------------
@@ -329,7 +329,8 @@ def print_detection(m: Mapping[str, Any]) -> None:
                         f"({m['seconds']:.0f} s); alert limit {m['alert']:g}",
                   title_justify="left")
     for col in ("fault", "severity", "AUROC", "detected", "located", "kind",
-                "common factor: located, of detected", "thesis: AUROC, det., loc."):
+                "engine named", "common factor: located, of detected",
+                "thesis: AUROC, det., loc."):
         table.add_column(col, justify="right")
     for fault, entry in m["faults"].items():
         for sev in ("low", "moderate", "high"):
@@ -341,12 +342,26 @@ def print_detection(m: Mapping[str, Any]) -> None:
                           _pct(e["detection"]), _pct(e["localisation"]),
                           _pct(e["classification"]) if e["classification"] is not None
                           else "n/a",
+                          _pct(e.get("localisation_engine")),
                           f"{_pct(e.get('localisation_common'))}, "
                           f"{_pct(e.get('localisation_common_detected'))}",
                           "—" if t is None else
                           f"{t['auroc']:.2f}, {_pct(t['detection'])}, "
                           f"{_pct(t['localisation'])}")
     ui.out.print(table)
+    strong = [e[sev] for e in m["faults"].values() for sev in ("moderate", "high") if sev in e]
+    if strong:
+        def pooled(key: str) -> float | None:
+            if any(e.get(key) is None for e in strong):
+                return None
+            return sum(e[key] * e["sessions"] for e in strong) / sum(e["sessions"]
+                                                                  for e in strong)
+
+        result_line(f"moderate and high ({sum(e['sessions'] for e in strong)} visits): "
+                    f"detected {_pct(pooled('detection'), 1)}, joint right "
+                    f"{_pct(pooled('localisation'), 1)}, kind right "
+                    f"{_pct(pooled('classification'), 1)}, the engine named the right "
+                    f"joint in {_pct(pooled('localisation_engine'), 1)}")
     result_line(f"healthy visits: {h['sessions']}, false alarms {_pct(h['false_alarm_rate'])} "
                 f"(95 % upper bound {100 * h['false_alarm_rate_upper95']:.1f} %) "
                 f"(thesis method {_pct(h['thesis_false_alarm_rate'])}), score median "
