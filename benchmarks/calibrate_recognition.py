@@ -19,6 +19,7 @@ import dataclasses
 import time
 from pathlib import Path
 
+from jointscope.cli.design import TRAINING_SEED
 from jointscope.monitor.signatures import (
     read_library,
     recognition_threshold,
@@ -30,7 +31,7 @@ from jointscope.workflows.detection import BENCH_POSTURES
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "src" / "jointscope" / "monitor" / "data"
 ROBOTS = ROOT / "examples" / "robots"
-TRAINING_SEED = 777  # cli.design.TRAINING_SEED and signatures.training_suite's
+
 
 
 def suites() -> dict[Path, object]:
