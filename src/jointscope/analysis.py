@@ -24,6 +24,7 @@ from jointscope.signal import (
     sweep_check,
 )
 from jointscope.signal.frf import FRF
+from jointscope.signal.harmonics import BAND_WIDTH, SweepHarmonics, sweep_harmonics
 from jointscope.signal.hilbert import fill_low_frequency
 from jointscope.signal.indicators import band_mask
 
@@ -39,6 +40,10 @@ MIN_HILBERT_LINES = 32
 #: the lines the sweep excites) exceeds this gets a warning: a line or two near a
 #: resonance's node is normal, a tenth of the band is not.
 MAX_INCOHERENT_SHARE = 0.1
+
+#: The harmonic orders :func:`analyze` demodulates each response at (the model-free kind
+#: rule reads the 2nd and 3rd, :mod:`jointscope.monitor.kind`).
+HARMONIC_ORDERS = (1, 2, 3)
 
 
 @dataclass(frozen=True, eq=False)
@@ -315,6 +320,10 @@ class ChannelResult:
     #: Per band, the number of lines the indicators were computed over (coherence at least
     #: the plan's ``hilbert.min_line_coherence``; filled and Nyquist lines never count).
     n_lines: dict[str, int] = field(default_factory=dict)
+    #: The response's harmonics per unit command, shape (n_bands, len(HARMONIC_ORDERS)),
+    #: complex, on the test's ``harmonic_f`` (:mod:`jointscope.signal.harmonics`); None
+    #: where they could not be computed.
+    harmonics: np.ndarray | None = None
 
     @property
     def mean_coherence(self) -> float:
@@ -358,6 +367,8 @@ class TestResult:
     channels: dict[str, ChannelResult]
     warnings: tuple[str, ...] = ()
     metadata: dict[str, Any] = field(default_factory=dict)
+    #: The bands' centres of the channels' ``harmonics`` [Hz]; None without them.
+    harmonic_f: np.ndarray | None = None
 
     @property
     def f(self) -> np.ndarray:
@@ -478,6 +489,7 @@ def analyze(
     if ex.name in clipped:
         warnings.append(clipped[ex.name])
 
+    harmonics = _harmonics(x, recording, responses, plan)
     channels: dict[str, ChannelResult] = {}
     by_form: dict[str, list] = {}
     for ch in responses:
@@ -506,6 +518,7 @@ def analyze(
                 indicators={k: float(v[i]) for k, v in batch.indicators.items()},
                 warnings=tuple(ch_warn),
                 n_lines={k: int(v[i]) for k, v in batch.n_lines.items()},
+                harmonics=None if harmonics is None else harmonics[1][ch.name],
             )
     # Each warning once: the groups of FRF forms share the record-wide ones.
     warnings = list(dict.fromkeys(warnings))
@@ -513,4 +526,26 @@ def analyze(
     for w in warnings:
         log.info(w)
     return TestResult(excitation=ex.name, sample_rate=fs, plan=plan, channels=ordered,
-                      warnings=tuple(warnings), metadata=dict(recording.metadata))
+                      warnings=tuple(warnings), metadata=dict(recording.metadata),
+                      harmonic_f=None if harmonics is None else harmonics[0])
+
+
+def _harmonics(x: np.ndarray, recording: Recording, responses, plan: TestPlan
+               ) -> tuple[np.ndarray, dict[str, np.ndarray]] | None:
+    """The bands' centres and every response's harmonics per unit command; None where the
+    recorded command is not the plan's sweep (logged, not a warning of the test: only the
+    model-free kind rule reads them, and it says so when they are missing)."""
+    ex = plan.excitation
+    f_high = min(ex.f_high, recording.sample_rate / 2)
+    y = np.stack([recording.samples(c.name) for c in responses])
+    try:
+        h: SweepHarmonics = sweep_harmonics(
+            x, y, recording.sample_rate, duration=ex.duration, f_low=ex.f_low,
+            f_high=f_high, mode=ex.mode, orders=HARMONIC_ORDERS,
+            band_width=min(BAND_WIDTH, (f_high - ex.f_low) / 10))
+    except SignalError as exc:
+        log.info("harmonics not computed: %s", exc)
+        return None
+    with np.errstate(invalid="ignore"):
+        per_unit = h.values / h.command[:, None]
+    return h.f, {c.name: per_unit[i] for i, c in enumerate(responses)}

@@ -48,6 +48,13 @@ class Baseline:
     weight : ndarray, shape (n_sensors, n_freq)
         Mean coherence γ², the weight of each line in the spectral scores.
     n_tests : int
+    harmonic_f : ndarray, shape (n_bands,), optional
+        The bands' centres of the healthy tests' harmonics [Hz]; None (and the two below)
+        where any of them lacked harmonics (:func:`with_harmonics`).
+    harmonic_mean : ndarray, shape (n_sensors, n_bands, n_orders), complex, optional
+        Their mean harmonics per unit command.
+    harmonic_power : ndarray, shape (n_tests, n_sensors, n_orders, 2), optional
+        Each test's :func:`harmonic_powers`.
     """
 
     sensors: tuple[str, ...]
@@ -60,6 +67,9 @@ class Baseline:
     log_ratio_std: np.ndarray
     weight: np.ndarray
     n_tests: int
+    harmonic_f: np.ndarray | None = None
+    harmonic_mean: np.ndarray | None = None
+    harmonic_power: np.ndarray | None = None
 
     def select(self, sensors: Sequence[str]) -> Baseline:
         """The baseline of a subset of its sensors (in the order given), e.g. the
@@ -72,7 +82,48 @@ class Baseline:
             self, sensors=tuple(sensors), centre=self.centre[rows], spread=self.spread[rows],
             log_mag_mean=self.log_mag_mean[rows], log_mag_std=self.log_mag_std[rows],
             log_ratio_mean=self.log_ratio_mean[rows], log_ratio_std=self.log_ratio_std[rows],
-            weight=self.weight[rows])
+            weight=self.weight[rows],
+            harmonic_mean=None if self.harmonic_mean is None else self.harmonic_mean[rows],
+            harmonic_power=None if self.harmonic_power is None
+            else self.harmonic_power[:, rows])
+
+
+def harmonic_powers(harmonics: np.ndarray) -> np.ndarray:
+    """Per sensor and order k: Σ|Z_k|² and Σ|Z_1|² over the bands where order k is defined.
+
+    Parameters
+    ----------
+    harmonics : ndarray, shape (n_sensors, n_bands, n_orders), complex
+        A test's harmonics per unit command (order 1 first).
+
+    Returns
+    -------
+    ndarray, shape (n_sensors, n_orders, 2)
+    """
+    z = np.asarray(harmonics)
+    ok = np.isfinite(z) & np.isfinite(z[..., :1])
+    p = np.where(ok, np.abs(np.where(ok, z, 0.0)) ** 2, 0.0)
+    p1 = np.where(ok, (np.abs(np.where(ok, z[..., :1], 0.0)) ** 2), 0.0)
+    return np.stack([p.sum(axis=1), p1.sum(axis=1)], axis=-1)
+
+
+def with_harmonics(baseline: Baseline, harmonic_f: np.ndarray,
+                   harmonics: np.ndarray) -> Baseline:
+    """The baseline with its healthy tests' harmonics.
+
+    Parameters
+    ----------
+    harmonic_f : ndarray, shape (n_bands,)
+    harmonics : ndarray, shape (n_tests, n_sensors, n_bands, n_orders), complex
+        Per unit command, the baseline's sensors in its order.
+    """
+    h = np.asarray(harmonics, dtype=complex)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # bands undefined in every test
+        mean = np.nanmean(h.real, axis=0) + 1j * np.nanmean(h.imag, axis=0)
+    return dataclasses.replace(baseline, harmonic_f=np.asarray(harmonic_f, dtype=float),
+                               harmonic_mean=mean,
+                               harmonic_power=np.stack([harmonic_powers(t) for t in h]))
 
 
 def _log_abs(x: np.ndarray) -> np.ndarray:

@@ -43,6 +43,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from jointscope.monitor.baseline import harmonic_powers
+
 #: The relative downward shift of the resonances [Δ ln f] beyond which a change is called
 #: backlash: 0.5 %, chosen on small fleets (the two-link twin's reduced suite, 3 robots, and
 #: a UR5 pilot of 2 robots; validation.md), then evaluated on the benchmark fleets.
@@ -259,3 +261,130 @@ def hilbert_kind(tests, threshold: float = HILBERT_SHIFT_THRESHOLD) -> HilbertKi
     damping = float(sum(r[1] for r in fits))
     return HilbertKind("backlash" if shift > threshold else "friction", shift, damping,
                        int(sum(r[2] for r in fits)), len(fits))
+
+
+# -- the harmonics rule (the one the engine uses) ----------------------------------------
+
+#: The rise of the 2nd harmonic over the 3rd (ln P2/P1 − ln P3/P1 against the baseline's
+#: own) above which a change is a gap: friction on a symmetric motion makes no even
+#: harmonics, so the even ones outgrowing the odd ones can only be a gear crossed
+#: asymmetrically (one carrying load).
+EVEN_EXCESS = 0.0
+#: Fewer usable (sensor, band) pairs than this and the phase test says nothing.
+MIN_HARMONIC_BANDS = 3
+
+
+@dataclass(frozen=True)
+class HarmonicKind:
+    """The kind of a change by the harmonics rule.
+
+    Attributes
+    ----------
+    kind : {"friction", "backlash"}
+    phase : float
+        The weighted mean cosine of the third harmonic's change referred to the command
+        through the test's own FRF at three times the frequency: +1 where it is the
+        harmonic a Coulomb torque against the motion makes, −1 opposite.
+    even : float
+        The 2nd harmonic's rise over the 3rd's against the baseline [ln of power ratios].
+    bands : int
+        (sensor, band) pairs the phase used.
+    """
+
+    kind: str
+    phase: float
+    even: float
+    bands: int
+
+    def to_dict(self) -> dict:
+        return {"method": "harmonics", "kind": self.kind, "phase": self.phase,
+                "even": self.even if np.isfinite(self.even) else None, "bands": self.bands}
+
+    @classmethod
+    def from_dict(cls, d) -> HarmonicKind:
+        even = d.get("even")
+        return cls(kind=str(d["kind"]), phase=float(d["phase"]),
+                   even=float("nan") if even is None else float(even), bands=int(d["bands"]))
+
+
+def _interp_complex(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    ok = np.isfinite(fp)
+    if ok.sum() < 2:
+        return np.full(x.shape, np.nan + 0j)
+    re = np.interp(x, xp[ok], fp[ok].real, left=np.nan, right=np.nan)
+    im = np.interp(x, xp[ok], fp[ok].imag, left=np.nan, right=np.nan)
+    return re + 1j * im
+
+
+def _log_power_ratios(powers: np.ndarray) -> np.ndarray:
+    """ln(Σ_s P_k / Σ_s P_1) per order from :func:`~jointscope.monitor.baseline.
+    harmonic_powers` (n_sensors, n_orders, 2)."""
+    total = powers.sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.log(total[:, 0] / total[:, 1])
+
+
+def harmonic_kind(harmonic_f: np.ndarray, harmonics: np.ndarray, baseline,
+                  orders: tuple[int, ...] = (1, 2, 3)) -> HarmonicKind | None:
+    """Friction or backlash from the harmonics of the test that excites the changed joint.
+
+    Two readings of the response's harmonics (:mod:`jointscope.signal.harmonics`), each a
+    property of one fault that the other lacks:
+
+    * **Even harmonics** — friction across a joint acts on the joint's velocity, which the
+      sweep keeps symmetric: its torque makes odd harmonics only. A gap in a gear that
+      carries load is crossed asymmetrically and makes even ones too. So the 2nd harmonic
+      rising above the 3rd (against the baseline) is a gap.
+    * **The third harmonic's phase** — a Coulomb torque F·sign(q̇) acts on the drive as a
+      command error of F/k_v would (the velocity loop cannot tell a torque on the joint
+      from one on the motor below the gear's mode): its third harmonic, divided by the
+      FRF at three times the frequency, is that of −sign(command) — real and positive
+      against the command's phase. The weighted mean cosine of the change's harmonic so
+      referred is therefore near +1 for friction; a gap's lost motion puts it in the other
+      half-plane (measured: −100° … 180° on the UR5, Panda and two-link twins,
+      docs/validation.md). The test's own FRF, not the baseline's, refers it: the
+      harmonic travels through the changed drive.
+
+    Backlash if either says so (``even`` > :data:`EVEN_EXCESS`, or ``phase`` < 0), else
+    friction.
+
+    Parameters
+    ----------
+    harmonic_f : ndarray, shape (n_bands,)
+    harmonics : ndarray, shape (n_sensors, n_bands, n_orders), complex
+        The test's harmonics per unit command, the baseline's sensors in its order.
+    baseline : Baseline
+        Of the test's configuration, with ``harmonic_mean`` and ``harmonic_power``.
+    orders : tuple of int
+        The orders of ``harmonics``' last axis; must hold 1, 2 and 3.
+
+    Returns
+    -------
+    HarmonicKind or None
+        None if the baseline has no harmonics on these bands, or fewer than
+        :data:`MIN_HARMONIC_BANDS` (sensor, band) pairs carry a third harmonic.
+    """
+    if baseline.harmonic_mean is None or baseline.harmonic_f is None \
+            or baseline.harmonic_f.shape != np.shape(harmonic_f) \
+            or not np.allclose(baseline.harmonic_f, harmonic_f):
+        return None
+    z = np.asarray(harmonics, dtype=complex)
+    if z.shape != baseline.harmonic_mean.shape:
+        return None
+    f = np.asarray(harmonic_f, dtype=float)
+    i1, i2, i3 = orders.index(1), orders.index(2), orders.index(3)
+    d3 = z[..., i3] - baseline.harmonic_mean[..., i3]
+    g3 = np.array([_interp_complex(3.0 * f, f, z[s, :, i1]) for s in range(z.shape[0])])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = d3 / g3
+        w = np.abs(d3) ** 2
+    ok = np.isfinite(t) & np.isfinite(w) & (w > 0)
+    if np.count_nonzero(ok) < MIN_HARMONIC_BANDS:
+        return None
+    phase = float(np.sum((t[ok] / np.abs(t[ok])).real * w[ok]) / np.sum(w[ok]))
+    now = _log_power_ratios(harmonic_powers(z))
+    healthy = np.mean([_log_power_ratios(p) for p in baseline.harmonic_power], axis=0)
+    change = now - healthy
+    even = float(change[i2] - change[i3])  # NaN (no evidence) without 2nd-order bands
+    kind = "backlash" if (even > EVEN_EXCESS or phase < 0.0) else "friction"
+    return HarmonicKind(kind, phase, even, int(np.count_nonzero(ok)))

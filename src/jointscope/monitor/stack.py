@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from jointscope.errors import StoreError
-from jointscope.monitor.baseline import Baseline, build_baseline
+from jointscope.monitor.baseline import Baseline, build_baseline, with_harmonics
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,6 +36,12 @@ class TestArrays:
     coherence : ndarray, shape (n_sensors, n_freq)
     indicators : ndarray, shape (n_sensors, n_indicators)
         NaN where an indicator is undefined.
+    harmonic_f : ndarray, shape (n_bands,), optional
+        The bands' centres of ``harmonics`` [Hz].
+    harmonics : ndarray, shape (n_sensors, n_bands, n_orders), complex, optional
+        Each sensor's harmonics per unit command (:data:`jointscope.analysis.
+        HARMONIC_ORDERS`); None if any sensor lacks them (tests stored before 0.3, a
+        command that was not the plan's sweep).
     """
 
     __test__ = False  # not a pytest test class
@@ -47,10 +53,13 @@ class TestArrays:
     htf: np.ndarray
     coherence: np.ndarray
     indicators: np.ndarray
+    harmonic_f: np.ndarray | None = None
+    harmonics: np.ndarray | None = None
 
     @classmethod
     def from_channels(cls, f: np.ndarray, channels: Mapping[str, _Channel],
-                      sensors: Sequence[str]) -> TestArrays:
+                      sensors: Sequence[str], harmonic_f: np.ndarray | None = None
+                      ) -> TestArrays:
         """Stack per-sensor spectra and indicator mappings in ``sensors`` order.
 
         Parameters
@@ -60,6 +69,9 @@ class TestArrays:
             ``coherence`` arrays and an ``indicators`` mapping (None or NaN where undefined)
         sensors : sequence of str
             The order of the stack; every name must be in ``channels``.
+        harmonic_f : ndarray, optional
+            The bands' centres of the channels' ``harmonics`` (an optional attribute of
+            each, per unit command); without it, or if a sensor lacks them, none.
         """
         missing = [n for n in sensors if n not in channels]
         if missing:
@@ -69,6 +81,12 @@ class TestArrays:
         def value(v: float | None) -> float:
             return np.nan if v is None or not np.isfinite(v) else float(v)
 
+        harmonics = [getattr(channels[n], "harmonics", None) for n in sensors]
+        if harmonic_f is None or any(h is None for h in harmonics) \
+                or len({np.shape(h) for h in harmonics}) != 1:
+            harmonic_f, stacked = None, None
+        else:
+            stacked = np.stack([np.asarray(h, dtype=complex) for h in harmonics])
         return cls(
             sensors=tuple(sensors), indicator_names=names, f=np.asarray(f, dtype=float),
             frf=np.stack([np.asarray(channels[n].frf) for n in sensors]),
@@ -76,16 +94,19 @@ class TestArrays:
             coherence=np.stack([np.asarray(channels[n].coherence) for n in sensors]),
             indicators=np.array([[value(channels[n].indicators.get(k)) for k in names]
                                  for n in sensors], dtype=float).reshape(len(sensors),
-                                                                         len(names)))
+                                                                         len(names)),
+            harmonic_f=None if harmonic_f is None else np.asarray(harmonic_f, dtype=float),
+            harmonics=stacked)
 
     @classmethod
     def from_result(cls, result, sensors: Sequence[str] | None = None) -> TestArrays:
         """The stack of an analysis result (:class:`jointscope.analysis.TestResult`), in
         ``sensors`` order (default: the result's channel order)."""
         order = list(result.channels) if sensors is None else list(sensors)
-        channels = {n: SensorData(ch.frf.values, ch.htf, ch.frf.coherence, ch.indicators)
+        channels = {n: SensorData(ch.frf.values, ch.htf, ch.frf.coherence, ch.indicators,
+                                  ch.harmonics)
                     for n, ch in result.channels.items()}
-        return cls.from_channels(result.f, channels, order)
+        return cls.from_channels(result.f, channels, order, result.harmonic_f)
 
     def select(self, sensors: Sequence[str]) -> TestArrays:
         """The same test with the sensors in another order (or a subset)."""
@@ -94,7 +115,9 @@ class TestArrays:
             raise StoreError(f"no data for sensors {', '.join(missing)}")
         idx = [self.sensors.index(n) for n in sensors]
         return TestArrays(tuple(sensors), self.indicator_names, self.f, self.frf[idx],
-                          self.htf[idx], self.coherence[idx], self.indicators[idx])
+                          self.htf[idx], self.coherence[idx], self.indicators[idx],
+                          self.harmonic_f,
+                          None if self.harmonics is None else self.harmonics[idx])
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,6 +128,8 @@ class SensorData:
     htf: np.ndarray
     coherence: np.ndarray
     indicators: Mapping[str, float | None]
+    #: Per unit command, shape (n_bands, n_orders), complex; None if not computed.
+    harmonics: np.ndarray | None = None
 
 
 _Channel = SensorData  # the duck type from_channels reads
@@ -123,10 +148,17 @@ def baseline_of(tests: Sequence[TestArrays]) -> Baseline:
                 or t.f.shape != first.f.shape:
             raise StoreError("the tests of a baseline must share sensors, indicators and "
                              "frequency lines (one test configuration)")
-    return build_baseline(first.sensors, first.indicator_names,
-                          np.stack([t.indicators for t in tests]),
-                          np.stack([t.frf for t in tests]), np.stack([t.htf for t in tests]),
-                          np.stack([t.coherence for t in tests]))
+    baseline = build_baseline(first.sensors, first.indicator_names,
+                              np.stack([t.indicators for t in tests]),
+                              np.stack([t.frf for t in tests]),
+                              np.stack([t.htf for t in tests]),
+                              np.stack([t.coherence for t in tests]))
+    if all(t.harmonics is not None and t.harmonic_f is not None
+           and t.harmonic_f.shape == first.harmonic_f.shape
+           and np.allclose(t.harmonic_f, first.harmonic_f) for t in tests):
+        baseline = with_harmonics(baseline, first.harmonic_f,
+                                  np.stack([t.harmonics for t in tests]))
+    return baseline
 
 
 @dataclass(frozen=True, eq=False)
