@@ -24,7 +24,7 @@ from jointscope.signal import (
     sweep_check,
 )
 from jointscope.signal.frf import FRF
-from jointscope.signal.harmonics import BAND_WIDTH, SweepHarmonics, sweep_harmonics
+from jointscope.signal.harmonics import BAND_WIDTH, ORDERS, SweepHarmonics, sweep_harmonics
 from jointscope.signal.hilbert import fill_low_frequency
 from jointscope.signal.indicators import band_mask
 
@@ -41,9 +41,8 @@ MIN_HILBERT_LINES = 32
 #: resonance's node is normal, a tenth of the band is not.
 MAX_INCOHERENT_SHARE = 0.1
 
-#: The harmonic orders :func:`analyze` demodulates each response at (the model-free kind
-#: rule reads the 2nd and 3rd, :mod:`jointscope.monitor.kind`).
-HARMONIC_ORDERS = (1, 2, 3)
+#: The harmonic orders :func:`analyze` demodulates each response at.
+HARMONIC_ORDERS = ORDERS
 
 
 @dataclass(frozen=True, eq=False)

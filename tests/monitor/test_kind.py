@@ -2,6 +2,8 @@
 backlash, a mode damped where it is is friction, and the fitted shift and damping change
 are the true ones to first order."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -125,3 +127,86 @@ def test_hilbert_kind_sums_the_visits_tests_and_needs_lines():
     assert HilbertKind.from_dict(both.to_dict()) == both
     dead = (*one[:5], np.zeros_like(one[5]))
     assert hilbert_kind([dead]) is None and mismatch_change_shape(*dead) is None
+
+
+# -- the harmonics rule -----------------------------------------------------------------
+
+from scipy import signal as sp_signal  # noqa: E402
+
+from jointscope.monitor.baseline import build_baseline, with_harmonics  # noqa: E402
+from jointscope.monitor.kind import EVEN_EXCESS, harmonic_kind  # noqa: E402
+from jointscope.signal.excitation import sweep_phase  # noqa: E402
+from jointscope.signal.harmonics import sweep_harmonics  # noqa: E402
+
+FS, DURATION, F_LOW, F_HIGH, AMPLITUDE = 500.0, 30.0, 2.0, 40.0, 0.3
+T = np.arange(int(FS * DURATION)) / FS
+COMMAND = AMPLITUDE * np.sin(sweep_phase(T, DURATION, F_LOW, F_HIGH, "up-down"))
+# The drive's closed loop, command to sensor: a 15 Hz second-order low-pass.
+LOOP = sp_signal.lti(*sp_signal.butter(2, 2 * np.pi * 15.0, analog=True))
+
+
+def _harmonics_of(drive_input, rng, noise=1e-4):
+    """The sensor's harmonics per unit command of the loop driven by ``drive_input``."""
+    y = sp_signal.lsim(LOOP, drive_input, T)[1] + noise * rng.standard_normal(T.size)
+    h = sweep_harmonics(COMMAND, y[None], FS, duration=DURATION, f_low=F_LOW, f_high=F_HIGH)
+    with np.errstate(invalid="ignore"):
+        return h.f, h.values / h.command[:, None]
+
+
+def _baseline(rng, n=4):
+    hs = [_harmonics_of(COMMAND, rng) for _ in range(n)]
+    lines = 20
+    b = build_baseline(("s",), ("x",), np.zeros((n, 1, 1)), np.ones((n, 1, lines)),
+                       np.ones((n, 1, lines)), np.full((n, 1, lines), 0.9))
+    return with_harmonics(b, hs[0][0], np.stack([z for _, z in hs]))
+
+
+@pytest.mark.parametrize("size", [0.01, 0.03])
+def test_coulomb_friction_acting_as_a_command_error_is_called_friction(size):
+    """The rule's physics: a Coulomb torque F·sign(q̇) against the velocity loop is a command
+    error of F/k_v·sign(command); its third harmonic through the loop, referred to the loop's
+    own FRF at 3f, is that of −sign(command): real and positive."""
+    rng = np.random.default_rng(3)
+    base = _baseline(rng)
+    f, z = _harmonics_of(COMMAND - size * np.sign(COMMAND), rng)
+    k = harmonic_kind(f, z, base)
+    assert k.kind == "friction" and k.phase > 0.999 and k.bands >= 4
+    assert k.even < EVEN_EXCESS  # a symmetric torque makes no even harmonics
+
+
+@pytest.mark.parametrize("turn_deg", [100.0, 180.0, -120.0])
+def test_a_third_harmonic_turned_into_the_other_half_plane_is_called_backlash(turn_deg):
+    """The change's third harmonic c·e^{iφ}·G(3f): the rule's phase is cos φ, exactly."""
+    rng = np.random.default_rng(4)
+    base = _baseline(rng)
+    f, z = _harmonics_of(COMMAND, rng)
+    g3 = np.interp(3 * f, f, z[0, :, 0].real) + 1j * np.interp(3 * f, f, z[0, :, 0].imag)
+    z = z.copy()
+    z[0, :, 2] = base.harmonic_mean[0, :, 2] + 0.01 * np.exp(1j * np.radians(turn_deg)) * g3
+    z[0, 3 * f > f[-1], 2] = np.nan
+    k = harmonic_kind(f, z, base)
+    assert k.phase == pytest.approx(np.cos(np.radians(turn_deg)), abs=1e-9)
+    assert k.kind == "backlash"
+
+
+def test_even_harmonics_rising_over_the_odd_ones_are_a_gap():
+    """A gear carrying load crosses its gap one way: an asymmetric (half-wave) distortion,
+    whose second harmonic friction on the symmetric sweep cannot make."""
+    rng = np.random.default_rng(5)
+    base = _baseline(rng)
+    f, z = _harmonics_of(COMMAND - 0.02 * np.maximum(COMMAND, 0.0) / AMPLITUDE, rng)
+    k = harmonic_kind(f, z, base)
+    assert k.even > 1.0 and k.kind == "backlash"
+
+
+def test_without_harmonics_or_on_other_bands_the_rule_says_nothing():
+    rng = np.random.default_rng(6)
+    base = _baseline(rng)
+    f, z = _harmonics_of(COMMAND, rng)
+    assert harmonic_kind(f[:-1], z[:, :-1], base) is None  # other bands
+    assert harmonic_kind(f, np.full_like(z, np.nan), base) is None  # no third harmonic
+    no_harmonics = dataclasses.replace(base, harmonic_f=None, harmonic_mean=None,
+                                       harmonic_power=None)
+    assert harmonic_kind(f, z, no_harmonics) is None
+    k = harmonic_kind(f, z, base)
+    assert type(k).from_dict(k.to_dict()) == k

@@ -79,6 +79,12 @@ def test_ingest_round_trip(store, recordings):
     np.testing.assert_allclose(stored.frf, ch.frf.values, rtol=1.2e-7, atol=0)
     np.testing.assert_array_equal(stored.f, result.f)  # the axis stays double, exact
     assert stored.form == "inertance"
+    # The harmonics are kept in double precision, exactly, with their bands.
+    with store.read() as repo:
+        arrays = repo.test_arrays(test_id, ["C", "A"])
+    np.testing.assert_array_equal(arrays.harmonic_f, result.harmonic_f)
+    np.testing.assert_array_equal(arrays.harmonics[0], ch.harmonics)
+    assert arrays.harmonics.shape == (2, result.harmonic_f.size, 3)
     (point,) = service.indicator_history(store, "twin-1", "C", "rms_ratio:0-30")
     assert point.test == test_id and point.value == ch.indicators["rms_ratio:0-30"]
     assert point.z is None  # no baseline yet
@@ -242,6 +248,41 @@ def test_assessment_history_z_scores_and_relative_indicators(store, recordings):
     assert service.indicator_trend(store, "twin-1", "C", "rms_ratio:0-30") is None
 
 
+def test_a_baseline_keeps_its_tests_harmonics_and_older_rows_without_them_still_assess(
+        store, recordings):
+    """Revision 0007 keeps each test's harmonics and each baseline's mean and powers of them;
+    rows stored before it (NULL) give none, and a baseline set then has none: the test is
+    assessed as before, without the harmonics kind rule."""
+    from sqlalchemy import update
+    from sqlalchemy.orm import Session
+
+    from jointscope.monitor.schema import SpectrumRow
+    from jointscope.monitor.stack import baseline_of
+
+    ids = [service.ingest_file(store, p, robot_id="twin-1").test for p in recordings]
+    with store.read() as repo:
+        sensors = sorted(repo.sensors_of(ids[0]))
+        tests = [repo.test_arrays(i, sensors) for i in ids[:2]]
+    service.set_baseline(store, "twin-1", ids[:2])
+    with store.read() as repo:
+        stored = repo.baseline("twin-1", service.test_summary(store, ids[0]).config_key)
+        baseline = stored.baseline.select(sensors)
+    expected = baseline_of(tests)
+    np.testing.assert_array_equal(baseline.harmonic_f, expected.harmonic_f)
+    np.testing.assert_array_equal(baseline.harmonic_mean, expected.harmonic_mean)
+    np.testing.assert_array_equal(baseline.harmonic_power, expected.harmonic_power)
+    with Session(store.engine) as s, s.begin():
+        s.execute(update(SpectrumRow).values(harmonic_f=None, harmonics=None))
+    with store.read() as repo:
+        assert repo.test_arrays(ids[2], sensors).harmonics is None
+    service.set_baseline(store, "twin-1", ids[:2])
+    with store.read() as repo:
+        old = repo.baseline("twin-1", service.test_summary(store, ids[0]).config_key)
+        assert old.id != stored.id and old.baseline.harmonic_mean is None
+    a = service.assess_stored(store, ids[2])
+    assert a.visit.harmonic_kind is None and a.score > 0
+
+
 def test_assessments_stored_by_an_earlier_version_still_read(store, recordings):
     """Session-1 assessments kept a smaller detail; they read, with the rest filled in."""
     import json
@@ -334,14 +375,18 @@ def test_without_a_signature_library_the_common_factor_locates_the_joint(db_url,
             assert a.location_method == "common factor"
             assert a.located_joint == joint, (visit, a.common)
             assert a.unrecognised_change is (joint is None)
-            assert a.fault_kind is None  # the kind needs a signature library
+            # No library: the kind comes from the harmonics of the joint's own test.
+            assert a.fault_kind == (None if joint is None else "friction"), a.visit
+            assert a.kind_method == (None if joint is None else "harmonics")
             again = service.assessment(store, a.test)  # stored and read back alike
             assert again.located_joint == joint and again.common == a.common
+            assert again.visit.harmonic_kind == a.visit.harmonic_kind
             page = test_report(store, a.test)
             check_html(page)
             assert "sensors changed alike" in page
             assert ("a change in none of the drives" in page) is (joint is None)
             assert ("whose own test changed every sensor alike" in page) is (joint is not None)
+            assert (f"friction at the {joint}, by the harmonics" in page) is (joint is not None)
         # A visit of one test (shoulder-excited) with an elbow fault: the shoulder is
         # cleared, the chain rule guesses, and the report asks for the elbow's own test.
         a = service.assess_stored(store, ingest(6, "shoulder", {"faults.elbow_friction": 0.4}))

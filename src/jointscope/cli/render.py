@@ -128,7 +128,8 @@ def ingest_line(path: str, outcome) -> None:
     where = f", located at the {a.located_joint}" if a is not None and a.located_joint else ""
     if a is not None and a.fault_kind:
         size = a.fault_size
-        where += f" (looks like {a.fault_kind}" + (
+        by = ", by its harmonics" if a.kind_method == "harmonics" else ""
+        where += f" (looks like {a.fault_kind}{by}" + (
             f", about {size.value:.3g} {size.unit})" if size is not None else ")")
     if a is not None and a.size_level in ("S", "H"):
         limit = a.limits.size_limit(a.fault_size.kind)

@@ -46,11 +46,13 @@ from jointscope.monitor.baseline import (
     relative_indicators,
     score_test,
 )
+from jointscope.monitor.kind import HarmonicKind, harmonic_kind
 from jointscope.monitor.quantify import FaultSize, SizeModel, estimate_size
 from jointscope.monitor.results import Assessment, CommonEvidence, Visit, finite_or_none
 from jointscope.monitor.signatures import SignatureLibrary, change_features
 from jointscope.monitor.stack import TestArrays
 from jointscope.robot import RobotSpec
+from jointscope.signal.harmonics import ORDERS
 
 #: Tests of one robot recorded within this many hours of each other form one maintenance
 #: visit: their scores and signatures are combined.
@@ -184,6 +186,9 @@ def assess_test(
     lvl = level(score, limits, tr, test_interval=max(interval, 1e-9))
     visit, located, confidence = _locate(visit, chain, spec, limits, len(on_links),
                                          joint_side)
+    if located is not None and visit.located_by != "signature":
+        visit = replace(visit, harmonic_kind=_harmonic_kind(located, test, arrays, baseline,
+                                                            partners))
     size, size_note = None, ""
     if located is not None and visit.located_by == "signature" and library is not None:
         if sizes is None:
@@ -305,6 +310,21 @@ def _visit(test: EngineTest, arrays: TestArrays, baseline: Baseline, score: floa
                   excited=tuple(excited),
                   diagnosis=diagnosis, located_by="signature" if diagnosis else "chain"),
             features, joint_scores)
+
+
+def _harmonic_kind(joint: str, test: EngineTest, arrays: TestArrays, baseline: Baseline,
+                   partners: Sequence[PartnerTest]) -> HarmonicKind | None:
+    """The harmonics rule on the visit's test that excites ``joint`` (None if none does, or
+    it or its baseline lacks harmonics): a joint's friction or gap distorts the motion it
+    drives, so only its own test carries the fault's harmonics (method.md §6)."""
+    if test.excited_joint != joint:
+        own = [p for p in partners if p.excited_joint == joint]
+        if not own:
+            return None
+        arrays, baseline = own[0].arrays.select(own[0].baseline.sensors), own[0].baseline
+    if arrays.harmonics is None:
+        return None
+    return harmonic_kind(arrays.harmonic_f, arrays.harmonics, baseline, ORDERS)
 
 
 def _features(arrays: TestArrays, baseline: Baseline, library: SignatureLibrary) -> np.ndarray:

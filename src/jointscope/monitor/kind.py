@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from jointscope.monitor.baseline import harmonic_powers
+from jointscope.signal.harmonics import ORDERS
 
 #: The relative downward shift of the resonances [Δ ln f] beyond which a change is called
 #: backlash: 0.5 %, chosen on small fleets (the two-link twin's reduced suite, 3 robots, and
@@ -325,7 +326,7 @@ def _log_power_ratios(powers: np.ndarray) -> np.ndarray:
 
 
 def harmonic_kind(harmonic_f: np.ndarray, harmonics: np.ndarray, baseline,
-                  orders: tuple[int, ...] = (1, 2, 3)) -> HarmonicKind | None:
+                  orders: tuple[int, ...] = ORDERS) -> HarmonicKind | None:
     """Friction or backlash from the harmonics of the test that excites the changed joint.
 
     Two readings of the response's harmonics (:mod:`jointscope.signal.harmonics`), each a

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from jointscope.monitor.assess import LEVEL_TEXT, Limits, SizeTrend, Trend
+from jointscope.monitor.kind import HarmonicKind
 from jointscope.monitor.quantify import FaultSize
 from jointscope.monitor.signatures import Diagnosis
 
@@ -82,6 +83,11 @@ class Visit:
         One of :data:`LOCATION_METHODS`.
     ruled_out : bool
         The common factor cleared every joint: a change in none of the drives.
+    harmonic_kind : HarmonicKind or None
+        Friction or backlash by the harmonics of the located joint's own test
+        (:func:`jointscope.monitor.kind.harmonic_kind`), for a joint located other than by
+        its signature; None where it is located by its signature, or no test of the visit
+        excites it, or its test or baseline has no harmonics.
     """
 
     tests: tuple[int, ...]
@@ -91,13 +97,16 @@ class Visit:
     diagnosis: Diagnosis | None = None
     located_by: str = "chain"
     ruled_out: bool = False
+    harmonic_kind: HarmonicKind | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {"tests": list(self.tests), "excited": list(self.excited),
                 "score": finite_or_none(self.score),
                 "common_change": {j: e.to_dict() for j, e in self.common.items()},
                 "diagnosis": None if self.diagnosis is None else self.diagnosis.to_dict(),
-                "located_by": self.located_by, "ruled_out": self.ruled_out}
+                "located_by": self.located_by, "ruled_out": self.ruled_out,
+                "harmonic_kind": None if self.harmonic_kind is None
+                else self.harmonic_kind.to_dict()}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], test: int, score: float) -> Visit:
@@ -110,7 +119,9 @@ class Visit:
             excited=tuple(d.get("excited") or ()),
             diagnosis=None if not diagnosis else Diagnosis.from_dict(diagnosis),
             located_by=d.get("located_by") or ("signature" if diagnosis else "chain"),
-            ruled_out=bool(d.get("ruled_out", False)))
+            ruled_out=bool(d.get("ruled_out", False)),
+            harmonic_kind=None if not d.get("harmonic_kind")
+            else HarmonicKind.from_dict(d["harmonic_kind"]))
 
 
 def trend_to_dict(tr: Trend | None) -> dict[str, Any] | None:
@@ -229,10 +240,21 @@ class Assessment:
 
     @property
     def fault_kind(self) -> str | None:
-        """'friction' or 'backlash' when a fault is located by its signature."""
-        d = self.diagnosis
-        return d.kind if (d is not None and self.located_joint is not None
-                          and self.location_method == "signature") else None
+        """'friction' or 'backlash' for a located fault: by its signature where it is
+        located by the library, else by the harmonics of the joint's own test (None
+        without them)."""
+        return None if self.kind_method is None else (
+            self.diagnosis.kind if self.kind_method == "signature"
+            else self.visit.harmonic_kind.kind)
+
+    @property
+    def kind_method(self) -> str | None:
+        """How :attr:`fault_kind` was named: "signature", "harmonics", or None (no kind)."""
+        if self.located_joint is None:
+            return None
+        if self.location_method == "signature":
+            return "signature" if self.diagnosis is not None else None
+        return "harmonics" if self.visit.harmonic_kind is not None else None
 
     @property
     def common(self) -> Mapping[str, CommonEvidence]:
@@ -298,7 +320,8 @@ class Assessment:
             "limits": {f.name: getattr(self.limits, f.name) for f in fields(Limits)},
             "warnings": list(self.warnings), "visit": self.visit.to_dict(),
             "relative": {k: _floats(v) for k, v in self.relative.items()},
-            "fault_kind": self.fault_kind, "located_by": self.location_method,
+            "fault_kind": self.fault_kind, "kind_by": self.kind_method,
+            "located_by": self.location_method,
             "unrecognised_change": self.unrecognised_change,
             "to_excite": list(self.to_excite),
             "fault_size": None if self.fault_size is None else self.fault_size.to_dict(),

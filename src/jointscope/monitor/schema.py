@@ -91,6 +91,11 @@ class SpectrumRow(Base):
     frf: Mapped[bytes] = mapped_column(LargeBinary)
     htf: Mapped[bytes] = mapped_column(LargeBinary)
     coherence: Mapped[bytes] = mapped_column(LargeBinary)
+    #: The bands' centres and the sensor's harmonics per unit command (.npy, complex128;
+    #: jointscope.signal.harmonics); NULL for tests stored before revision 0007 or whose
+    #: command was not the plan's sweep.
+    harmonic_f: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
+    harmonics: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
 
 
 class IndicatorRow(Base):

@@ -282,7 +282,8 @@ def ingest_result(store: Store, result, recording: bytes, *, robot_id: str | Non
                       excited_joint=ident.excited_joint, posture=ident.posture,
                       plan=result.plan.to_dict(), metadata=meta,
                       warnings=tuple(result.warnings), form=first.frf.form,
-                      arrays=TestArrays.from_channels(result.f, channels, list(channels)),
+                      arrays=TestArrays.from_channels(result.f, channels, list(channels),
+                                                     result.harmonic_f),
                       recording=recording, recording_in_database=recording_in_database,
                       forms=forms)
         stored = repo.baseline(ident.robot, new.config_key)
@@ -332,7 +333,8 @@ def _mapped_channels(result, sensor_map: Mapping[str, str]):
         sensor = sensor_map.get(name, name)
         if sensor in out:
             raise IngestError(f"two channels map to sensor {sensor!r}")
-        out[sensor] = SensorData(ch.frf.values, ch.htf, ch.frf.coherence, ch.indicators)
+        out[sensor] = SensorData(ch.frf.values, ch.htf, ch.frf.coherence, ch.indicators,
+                                 ch.harmonics)
     return out
 
 

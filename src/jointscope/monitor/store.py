@@ -588,13 +588,16 @@ class Repository:
                              f"{test.robot!r}") from None
         a = test.arrays
         axis = _npy(a.f)
+        harmonic_f = None if a.harmonics is None else _npy(a.harmonic_f)
         # Bulk inserts (one statement per table): a hundred ORM objects per test were a
         # sixth of a fleet service job's CPU.
         self.s.execute(insert(SpectrumRow), [
             {"test_id": row.id, "sensor_id": sensors[name],
              "form": test.forms.get(name, test.form), "f": axis,
              "frf": _spectrum_npy(a.frf[i], "frf"), "htf": _spectrum_npy(a.htf[i], "htf"),
-             "coherence": _spectrum_npy(a.coherence[i], "coherence")}
+             "coherence": _spectrum_npy(a.coherence[i], "coherence"),
+             "harmonic_f": harmonic_f,
+             "harmonics": None if a.harmonics is None else _npy(a.harmonics[i])}
             for i, name in enumerate(a.sensors)])
         values = [{"test_id": row.id, "sensor_id": sensors[name], "name": key,
                    "value": float(v) if np.isfinite(v := a.indicators[i, k]) else None}
@@ -664,10 +667,14 @@ class Repository:
         channels = {n: SensorData(_spectrum_from_npy(spectra[n].frf),
                                   _spectrum_from_npy(spectra[n].htf),
                                   _spectrum_from_npy(spectra[n].coherence),
-                                  {k: values.get(n, {}).get(k) for k in names})
+                                  {k: values.get(n, {}).get(k) for k in names},
+                                  None if spectra[n].harmonics is None
+                                  else _from_npy(spectra[n].harmonics))
                     for n in sensors}
         f = _from_npy(spectra[sensors[0]].f) if sensors else np.empty(0)
-        return TestArrays.from_channels(f, channels, sensors)
+        harmonic_f = spectra[sensors[0]].harmonic_f if sensors else None
+        return TestArrays.from_channels(f, channels, sensors,
+                                        None if harmonic_f is None else _from_npy(harmonic_f))
 
     def spectra(self, test_id: int, sensor: str) -> SensorSpectra:
         """One sensor's spectra in one test, as stored (in double precision)."""
@@ -1005,7 +1012,10 @@ def _baseline_bytes(b: Baseline) -> bytes:
     np.savez(buf, sensors=np.array(b.sensors), names=np.array(b.indicator_names),
              centre=b.centre, spread=b.spread, log_mag_mean=b.log_mag_mean,
              log_mag_std=b.log_mag_std, log_ratio_mean=b.log_ratio_mean,
-             log_ratio_std=b.log_ratio_std, weight=b.weight, n_tests=np.array(b.n_tests))
+             log_ratio_std=b.log_ratio_std, weight=b.weight, n_tests=np.array(b.n_tests),
+             **({} if b.harmonic_mean is None else {
+                 "harmonic_f": b.harmonic_f, "harmonic_mean": b.harmonic_mean,
+                 "harmonic_power": b.harmonic_power}))
     return buf.getvalue()
 
 
@@ -1025,7 +1035,14 @@ def _baseline_from(data: bytes) -> Baseline:
                     log_mag_mean=frozen("log_mag_mean"), log_mag_std=frozen("log_mag_std"),
                     log_ratio_mean=frozen("log_ratio_mean"),
                     log_ratio_std=frozen("log_ratio_std"), weight=frozen("weight"),
-                    n_tests=int(z["n_tests"]))
+                    n_tests=int(z["n_tests"]),
+                    # Baselines set before revision 0007 have no harmonics.
+                    **({name: frozen(name) for name in HARMONIC_KEYS}
+                       if all(name in z.files for name in HARMONIC_KEYS) else {}))
+
+
+#: The baseline blob's optional arrays of the healthy tests' harmonics.
+HARMONIC_KEYS = ("harmonic_f", "harmonic_mean", "harmonic_power")
 
 
 def _insert_if_absent(session: Session, row: type, key: str, values: Mapping[str, Any]):

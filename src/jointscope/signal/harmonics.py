@@ -23,6 +23,9 @@ import numpy as np
 from jointscope.errors import SignalError
 from jointscope.signal.excitation import sweep_phase
 
+#: The orders jointscope demodulates and stores (the analysis's ``harmonics``' last axis;
+#: the model-free kind rule reads the 2nd and 3rd, :mod:`jointscope.monitor.kind`).
+ORDERS = (1, 2, 3)
 #: The width of a band of the fundamental [Hz]: narrow enough that an FRF hardly changes
 #: over it, wide enough that a 30 s sweep of 60 Hz spends about 2 s in it.
 BAND_WIDTH = 2.0
@@ -75,7 +78,7 @@ class SweepHarmonics:
 
 def sweep_harmonics(x: np.ndarray, y: np.ndarray, sample_rate: float, *, duration: float,
                     f_low: float, f_high: float, mode: str = "up-down",
-                    orders: tuple[int, ...] = (1, 2, 3), band_width: float = BAND_WIDTH
+                    orders: tuple[int, ...] = ORDERS, band_width: float = BAND_WIDTH
                     ) -> SweepHarmonics:
     """Demodulate responses of a sine-sweep test at multiples of the sweep's phase.
 

@@ -192,8 +192,11 @@ class VisitOutcome:
 
     ``candidate_joint`` is what the engine would name: the diagnosis's joint when its
     pattern is recognised, without a library the joint it located; ``common_joint`` is what
-    the common factor alone names (method.md §8); ``thesis_score`` and ``thesis_joint`` are
-    the thesis's method on the visit's shoulder-excited test.
+    the common factor alone names (method.md §8); ``kind`` is the diagnosis's kind when its
+    pattern is recognised, else the kind the engine names (the harmonics rule's, for a
+    joint located otherwise; ``has_kind``: a library or that rule gave one);
+    ``thesis_score`` and ``thesis_joint`` are the thesis's method on the visit's
+    shoulder-excited test.
     """
 
     robot: int
@@ -298,7 +301,8 @@ def sessions_of(rows: Sequence[BenchTest], suite=None) -> list[VisitOutcome]:
             role=first.role, score=float(a.visit.score), located_joint=a.located_joint,
             candidate_joint=(d.joint if recognised else None) if d is not None
             else a.located_joint,
-            kind=d.kind if recognised else None, has_kind=d is not None,
+            kind=d.kind if recognised else a.fault_kind,
+            has_kind=d is not None or a.kind_method is not None,
             common_joint=locate_common(a.joints, a.common, Limits()).joint,
             similarity=None if d is None else d.similarity,
             levels=tuple(t.assessment.level for t in tests),
@@ -394,7 +398,7 @@ def metrics(rows: Sequence[BenchTest], alert: float = 3.0, suite=None) -> dict[s
                 else None,
                 "classification": float(np.mean([x.kind == suite.fault_kind(fault)
                                                  for x in pos]))
-                if any(x.has_kind for x in pos) else None,  # None: no signature library
+                if any(x.has_kind for x in pos) else None,  # None: no kind named at all
                 # The joint the engine names (signature, common factor, the controller's
                 # signals or the chain rule; none below the alert limit): what the
                 # maintenance team is told, where "localisation" is the library's alone.
@@ -485,7 +489,7 @@ def _check_targets(m: Mapping[str, Any], *, sizes: bool = False) -> dict[str, An
             e = entry[sev]
             for name in ("detection", "localisation", "classification"):
                 if name == "classification" and e[name] is None:
-                    continue  # without a signature library no kind is named
+                    continue  # no library and no harmonics: no kind is named
                 checks[f"{fault}:{sev}:{name}"] = ok(name, e[name])
         checks[f"{fault}:spearman"] = ok("spearman", entry["spearman"]["per_robot_mean"])
     if sizes:
