@@ -30,27 +30,30 @@ def linear_recording(fs=125.0, n=4250, seed=0, noise=1e-3):
 
 
 def platform_probe() -> str:
-    """A fingerprint of how this machine computes the twin: the SHA-256 of the first test of
-    the reduced detection suite — its recording's samples and its analysed FRFs and Hilbert
+    """A fingerprint of how this machine computes the twin: the SHA-256 of every test of the
+    reduced detection suite — its recording's samples and its analysed FRFs and Hilbert
     transforms, as float64 bytes.
 
     Why: the twin's exact stick-slip turns a rounding difference in the last bit (another
     BLAS kernel, another CPU: OPENBLAS_CORETYPE alone moves a healthy test's score by 3 %)
     into another, equally valid trajectory, so decisions recorded on one machine are
-    reproduced to 1e-9 only where this fingerprint is the same."""
+    reproduced to 1e-9 only where this fingerprint is the same. Every test, not the first
+    alone: on 2026-12-25 a machine computed the suite's first test bit for bit as the
+    recording machine had and its eleventh (the first held-out one) not (a score 0.6 %
+    apart)."""
     import hashlib
 
     from jointscope.analysis import analyze
     from jointscope.workflows.detection import Suite
 
     suite = Suite.reduced()
-    case = suite.cases()[0]
-    rec = suite.simulate(case)
-    result = analyze(rec, suite.plan(case.excited))
     h = hashlib.sha256()
-    for name in rec.names:
-        h.update(np.ascontiguousarray(rec.samples(name), dtype=np.float64).tobytes())
-    for ch in result.channels.values():
-        h.update(np.ascontiguousarray(ch.frf.values, dtype=np.complex128).tobytes())
-        h.update(np.ascontiguousarray(ch.htf, dtype=np.complex128).tobytes())
+    for case in suite.cases():
+        rec = suite.simulate(case)
+        result = analyze(rec, suite.plan(case.excited))
+        for name in rec.names:
+            h.update(np.ascontiguousarray(rec.samples(name), dtype=np.float64).tobytes())
+        for ch in result.channels.values():
+            h.update(np.ascontiguousarray(ch.frf.values, dtype=np.complex128).tobytes())
+            h.update(np.ascontiguousarray(ch.htf, dtype=np.complex128).tobytes())
     return h.hexdigest()

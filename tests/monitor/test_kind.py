@@ -210,3 +210,27 @@ def test_without_harmonics_or_on_other_bands_the_rule_says_nothing():
     assert harmonic_kind(f, z, no_harmonics) is None
     k = harmonic_kind(f, z, base)
     assert type(k).from_dict(k.to_dict()) == k
+
+
+def _play(x, half_gap):
+    """A play operator: the output follows x only once x has crossed the gap."""
+    out = np.empty_like(x)
+    o = x[0]
+    for i, xi in enumerate(x):
+        o = min(max(o, xi - half_gap), xi + half_gap)
+        out[i] = o
+    return out
+
+
+@pytest.mark.parametrize("half_gap", [2e-4, 1e-3])
+def test_a_pure_lost_motion_with_no_inertia_behind_it_reads_as_friction(half_gap):
+    """The rule's known limit (method.md §11): a gap's harmonic lands in the other
+    half-plane because the gear's torque, not the velocity, crosses it; a massless play
+    ahead of the loop loses motion at the velocity's reversals as friction does, and is
+    read as friction. A gear's gap on the twins is not (validation.md)."""
+    rng = np.random.default_rng(7)
+    base = _baseline(rng)
+    position = np.cumsum(COMMAND) / FS
+    f, z = _harmonics_of(np.gradient(_play(position, half_gap), 1 / FS), rng)
+    k = harmonic_kind(f, z, base)
+    assert k.kind == "friction" and 0.5 < k.phase < 0.9
