@@ -87,3 +87,54 @@ def test_a_visit_pairs_each_test_with_the_nearest_of_each_other_configuration(ba
     a = assess_test(engine_test(arrays(rng)), base, spec=SPEC, limits=Limits(),
                     partners=chosen)
     assert a.visit.tests == (10, 2) and a.visit.excited == ("shoulder", "elbow")
+
+
+HF = np.arange(1.0, 40.0, 2.0)  # harmonic bands' centres [Hz]
+
+
+def with_harmonics(a, rng, third=(0.0, 0.0, 0.0, 0.0, 0.0)):
+    """``a`` with flat first harmonics (G = 1 everywhere), small 2nd and 3rd ones, and
+    ``third`` added to each sensor's third harmonic (NaN where 3f is beyond the bands)."""
+    n = len(a.sensors)
+    z = np.ones((n, HF.size, 3), dtype=complex)
+    z[..., 1:] = 1e-3 * (rng.standard_normal((n, HF.size, 2))
+                         + 1j * rng.standard_normal((n, HF.size, 2)))
+    z[..., 2] += np.asarray(third[:n])[:, None]
+    z[:, 3 * HF > HF[-1], 2] = np.nan
+    z[:, 2 * HF > HF[-1], 1] = np.nan
+    return TestArrays(a.sensors, a.indicator_names, a.f, a.frf, a.htf, a.coherence,
+                      a.indicators, HF, z)
+
+
+def test_without_a_library_the_kind_comes_from_the_link_sensors_harmonics():
+    """A joint located by the common factor gets its kind from its own test's harmonics —
+    read at the link sensors only (method.md §11): the controller's effort E carries the
+    friction torque itself, and here says the opposite."""
+    spec = RobotSpec.from_dict({
+        "id": "r", "model": "m", "joints": [{"name": "shoulder"}, {"name": "elbow"}],
+        "sensors": {"A": {"link": 1, "position": 0.1}, "B": {"link": 1, "position": 0.6},
+                    "C": {"link": 2, "position": 0.1}, "D": {"link": 2, "position": 0.6},
+                    "E": {"joint": "shoulder", "kind": "effort"}}})
+    rng = np.random.default_rng(9)
+
+    def five(log_change=0.0):
+        a = arrays(rng, log_change)
+        return TestArrays(("A", "B", "C", "D", "E"), a.indicator_names, F,
+                          np.vstack([a.frf, a.frf[:1]]), np.vstack([a.htf, a.htf[:1]]),
+                          np.ones((5, F.size)), np.zeros((5, 1)))
+
+    base = baseline_of([with_harmonics(five(), rng) for _ in range(5)])
+    assert base.harmonic_mean.shape == (5, HF.size, 3)
+    # A friction torque's third harmonic: along +G(3f) at every link sensor.
+    test = engine_test(with_harmonics(five(0.3), rng, third=(0.05, 0.05, 0.05, 0.05, -1.0)))
+    a = assess_test(test, base, spec=spec, limits=Limits())
+    assert a.location_method == "common factor" and a.located_joint == "shoulder"
+    assert a.fault_kind == "friction" and a.kind_method == "harmonics"
+    assert a.visit.harmonic_kind.phase == pytest.approx(1.0, abs=0.01)
+    assert a.to_dict()["kind_by"] == "harmonics"
+    # Turned into the other half-plane: a gap.
+    test = engine_test(with_harmonics(five(0.3), rng, third=(-0.05, -0.05, -0.05, -0.05, 1.0)))
+    assert assess_test(test, base, spec=spec, limits=Limits()).fault_kind == "backlash"
+    # Without harmonics (a test stored before them) the joint is named, the kind not.
+    a = assess_test(engine_test(five(0.3)), base, spec=spec, limits=Limits())
+    assert a.located_joint == "shoulder" and a.fault_kind is None and a.kind_method is None

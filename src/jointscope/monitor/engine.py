@@ -188,7 +188,7 @@ def assess_test(
                                          joint_side)
     if located is not None and visit.located_by != "signature":
         visit = replace(visit, harmonic_kind=_harmonic_kind(located, test, arrays, baseline,
-                                                            partners))
+                                                            partners, spec))
     size, size_note = None, ""
     if located is not None and visit.located_by == "signature" and library is not None:
         if sizes is None:
@@ -313,17 +313,26 @@ def _visit(test: EngineTest, arrays: TestArrays, baseline: Baseline, score: floa
 
 
 def _harmonic_kind(joint: str, test: EngineTest, arrays: TestArrays, baseline: Baseline,
-                   partners: Sequence[PartnerTest]) -> HarmonicKind | None:
-    """The harmonics rule on the visit's test that excites ``joint`` (None if none does, or
-    it or its baseline lacks harmonics): a joint's friction or gap distorts the motion it
-    drives, so only its own test carries the fault's harmonics (method.md §6)."""
+                   partners: Sequence[PartnerTest], spec: RobotSpec) -> HarmonicKind | None:
+    """The harmonics rule on the link sensors of the visit's test that excites ``joint``
+    (None if no test does, it has no link sensors, or it or its baseline lacks harmonics): a
+    joint's friction or gap distorts the motion it drives, so only its own test carries the
+    fault's harmonics (method.md §11).
+
+    Link sensors only: the rule reads a friction torque as a command error seen through
+    the loop's response at the structure. The controller's effort carries that torque
+    directly, and on the two-link twin's controller signals the rule calls elbow friction
+    backlash (validation.md)."""
     if test.excited_joint != joint:
         own = [p for p in partners if p.excited_joint == joint]
         if not own:
             return None
         arrays, baseline = own[0].arrays.select(own[0].baseline.sensors), own[0].baseline
-    if arrays.harmonics is None:
+    links = [n for n in baseline.sensors if not spec.sensor(n).joint_side]
+    if arrays.harmonics is None or not links:
         return None
+    if len(links) < len(baseline.sensors):
+        arrays, baseline = arrays.select(links), baseline.select(links)
     return harmonic_kind(arrays.harmonic_f, arrays.harmonics, baseline, ORDERS)
 
 

@@ -27,7 +27,7 @@ better than 77 % on the UR5 and is not used.
 The frequency-shift rule, evaluated on the two-link twin's and the UR5's and Panda's
 fleets (docs/validation.md, ``benchmarks/kind_rule.py``), is right in 80 %, 68 % and 39 %
 of the fault visits — far weaker than a model's signature library, and on the Panda no better
-than chance. The engine does not use it (a robot without a library gets no kind).
+than chance. The engine does not use it.
 
 A second rule, :func:`hilbert_kind`, reads the same two shapes in the change of the Hilbert
 mismatch ln|H/G| instead of the FRF — the nonlinear part alone, where the describing
@@ -35,6 +35,13 @@ functions predict an odd (shifted) distortion for a gap and an even one for fric
 holds on those models and on the two-link twin (93 % right), but not on the UR5 (57 %, a
 2-robot fleet: its many modes' mismatch changes take either sign for either fault;
 ``benchmarks/kind_hilbert.py``, validation.md). Not used by the engine either.
+
+The rule the engine uses is the third, :func:`harmonic_kind`: not the FRF's change but the
+harmonics the fault adds to the motion of the joint's own test — the third harmonic's phase
+against the command through the test's own FRF (a friction torque's points along +1, a
+gap's into the other half-plane) and the even harmonics' rise (a loaded gap's alone).
+Right in 94–100 % of the moderate and high fault visits of the three models' twins
+(method.md §11, ``benchmarks/kind_phase.py``, validation.md).
 """
 
 from __future__ import annotations
