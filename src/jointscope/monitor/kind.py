@@ -290,9 +290,10 @@ class HarmonicKind:
     ----------
     kind : {"friction", "backlash"}
     phase : float
-        The weighted mean cosine of the third harmonic's change referred to the command
-        through the test's own FRF at three times the frequency: +1 where it is the
-        harmonic a Coulomb torque against the motion makes, −1 opposite.
+        cos arg c₃, c₃ the third harmonic's source: the least-squares factor of the third
+        harmonic's change d₃ = c₃·G(3f) over every sensor and band, G the test's own FRF —
+        +1 where it is the harmonic a Coulomb torque against the motion makes, −1
+        opposite.
     even : float
         The 2nd harmonic's rise over the 3rd's against the baseline [ln of power ratios].
     bands : int
@@ -345,13 +346,14 @@ def harmonic_kind(harmonic_f: np.ndarray, harmonics: np.ndarray, baseline,
       rising above the 3rd (against the baseline) is a gap.
     * **The third harmonic's phase** — a Coulomb torque F·sign(q̇) acts on the drive as a
       command error of F/k_v would (the velocity loop cannot tell a torque on the joint
-      from one on the motor below the gear's mode): its third harmonic, divided by the
-      FRF at three times the frequency, is that of −sign(command) — real and positive
-      against the command's phase. The weighted mean cosine of the change's harmonic so
-      referred is therefore near +1 for friction; a gap's lost motion puts it in the other
-      half-plane (measured: −100° … 180° on the UR5, Panda and two-link twins,
-      docs/validation.md). The test's own FRF, not the baseline's, refers it: the
-      harmonic travels through the changed drive.
+      from one on the motor below the gear's mode): its third harmonic reaches every
+      sensor as that of −sign(command) through the loop, d₃ = c₃·G(3f) with c₃ real and
+      positive against the command's phase, the same c₃ at every sensor and band. Fitted
+      by least squares over them, cos arg c₃ is near +1 for friction; a gap, crossed when
+      the gear's torque reverses rather than the velocity, puts it in the other
+      half-plane (measured on the UR5, Panda and two-link twins, docs/validation.md).
+      The test's own FRF, not the baseline's, is the path: the harmonic travels through
+      the changed drive.
 
     Backlash if either says so (``even`` > :data:`EVEN_EXCESS`, or ``phase`` < 0), else
     friction.
@@ -383,13 +385,12 @@ def harmonic_kind(harmonic_f: np.ndarray, harmonics: np.ndarray, baseline,
     i1, i2, i3 = orders.index(1), orders.index(2), orders.index(3)
     d3 = z[..., i3] - baseline.harmonic_mean[..., i3]
     g3 = np.array([_interp_complex(3.0 * f, f, z[s, :, i1]) for s in range(z.shape[0])])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = d3 / g3
-        w = np.abs(d3) ** 2
-    ok = np.isfinite(t) & np.isfinite(w) & (w > 0)
+    ok = np.isfinite(d3) & np.isfinite(g3) & (np.abs(g3) > 0)
     if np.count_nonzero(ok) < MIN_HARMONIC_BANDS:
         return None
-    phase = float(np.sum((t[ok] / np.abs(t[ok])).real * w[ok]) / np.sum(w[ok]))
+    # One source for every sensor and band: d3 = c3·G(3f), c3 by least squares.
+    c3 = np.sum(np.conj(g3[ok]) * d3[ok]) / np.sum(np.abs(g3[ok]) ** 2)
+    phase = float(np.cos(np.angle(c3))) if c3 != 0 else 0.0
     now = _log_power_ratios(harmonic_powers(z))
     healthy = np.mean([_log_power_ratios(p) for p in baseline.harmonic_power], axis=0)
     change = now - healthy
