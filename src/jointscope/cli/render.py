@@ -280,7 +280,8 @@ DEMO_FIELDS = ("week", "fault", "fault_level", "level", "score", "located_joint"
 def demo_table(fault: str, model_free: bool, *, sensorless: bool = False) -> Table:
     """The empty table of the demo's weeks; :func:`add_demo_row` fills it as they come."""
     unit = "arcmin of gap" if fault == "elbow_backlash" else "N·m of added friction"
-    how = "; no fault signatures: located by the common factor" if model_free else ""
+    how = ("; no fault signatures: located by the common factor, the kind by its harmonics"
+           if model_free else "")
     if sensorless:
         how = ("; sensorless: the controller's encoders, velocities and motor efforts, "
                "read with the twin's library of those signals")
