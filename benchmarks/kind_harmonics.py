@@ -94,6 +94,28 @@ def twin_cases(suite) -> list:
     return out
 
 
+def own_tests(spec: str, posture, robots: int, seed: int):
+    """The suite and its own-test cases: ``spec`` a serial robot's spec file, or
+    "twin-2link" (``posture`` then unused)."""
+    if spec == "twin-2link":
+        suite = Suite(n_robots=robots, seed=seed)
+        return suite, twin_cases(suite)
+    suite = SerialSuite(spec=spec, posture_deg=posture, n_robots=robots, seed=seed)
+    return suite, own_test_cases(suite)
+
+
+def run_cases(work, suite, cases, jobs: int) -> list:
+    """``work((suite, case))`` for every case on ``jobs`` processes, in order, with a
+    count on the terminal."""
+    with ProcessPoolExecutor(jobs) as pool:
+        results = []
+        for done, item in enumerate(pool.map(work, [(suite, c) for c in cases]), 1):
+            results.append(item)
+            print(f"\r{done}/{len(cases)} tests", end="", flush=True)
+    print()
+    return results
+
+
 def _simulate(job):
     suite, case = job
     rec = suite.simulate(case)
@@ -148,19 +170,8 @@ def main() -> None:
     args = ap.parse_args()
 
     posture = tuple(float(v) for v in args.posture.split(","))
-    if args.spec == "twin-2link":
-        suite = Suite(n_robots=args.robots, seed=args.seed)
-        cases = twin_cases(suite)
-    else:
-        suite = SerialSuite(spec=args.spec, posture_deg=posture, n_robots=args.robots,
-                            seed=args.seed)
-        cases = own_test_cases(suite)
-    with ProcessPoolExecutor(args.jobs) as pool:
-        results = []
-        for done, item in enumerate(pool.map(_simulate, [(suite, c) for c in cases]), 1):
-            results.append(item)
-            print(f"\r{done}/{len(cases)} tests", end="", flush=True)
-    print()
+    suite, cases = own_tests(args.spec, posture, args.robots, args.seed)
+    results = run_cases(_simulate, suite, cases, args.jobs)
     if args.keep:
         import dataclasses
 

@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -36,11 +35,8 @@ from jointscope.analysis import analyze
 from jointscope.monitor.kind import harmonic_kind
 from jointscope.monitor.stack import TestArrays, baseline_of
 from jointscope.plan import TestPlan
-from jointscope.sim.fleet import Suite
-from jointscope.sim.serial_fleet import SerialSuite
 from jointscope.workflows.detection import BENCH_POSTURES
-from kind_harmonics import twin_cases
-from kind_levels import own_test_cases
+from kind_harmonics import own_tests, run_cases
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -88,22 +84,12 @@ def main() -> None:
     args = ap.parse_args()
 
     start = time.perf_counter()
-    if args.spec == "twin-2link":
-        suite = Suite(n_robots=args.robots, seed=args.seed)
-        cases, posture = twin_cases(suite), None
-    else:
-        spec = Path(args.spec) if Path(args.spec).is_file() \
-            else ROOT / "examples/robots" / f"{args.spec}.toml"
-        posture = BENCH_POSTURES.get(spec.stem)
-        suite = SerialSuite(spec=str(spec), posture_deg=posture, n_robots=args.robots,
-                            seed=args.seed)
-        cases = own_test_cases(suite)
-    with ProcessPoolExecutor(args.jobs) as pool:
-        results = []
-        for done, item in enumerate(pool.map(_analysed, [(suite, c) for c in cases]), 1):
-            results.append(item)
-            print(f"\r{done}/{len(cases)} tests", end="", flush=True)
-    print()
+    spec, posture = args.spec, None
+    if spec != "twin-2link":
+        path = Path(spec) if Path(spec).is_file() else ROOT / "examples/robots" / f"{spec}.toml"
+        spec, posture = str(path), BENCH_POSTURES.get(path.stem)
+    suite, cases = own_tests(spec, posture, args.robots, args.seed)
+    results = run_cases(_analysed, suite, cases, args.jobs)
     points = visit_kinds(results)
     strong = [p for p in points if p["severity"] != "low"]
     joints = list(dict.fromkeys(p["joint"] for p in points))
