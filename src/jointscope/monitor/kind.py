@@ -40,8 +40,10 @@ The rule the engine uses is the third, :func:`harmonic_kind`: not the FRF's chan
 harmonics the fault adds to the motion of the joint's own test — the third harmonic's phase
 against the command through the test's own FRF (a friction torque's points along +1, a
 gap's into the other half-plane) and the even harmonics' rise (a loaded gap's alone).
-Right in 94–100 % of the moderate and high fault visits of the three models' twins
-(method.md §11, ``benchmarks/kind_phase.py``, validation.md).
+On the faulty joints' own tests, the joint given, right in 100 % of the two-link twin's
+moderate and high fault visits, 91.7–97.9 % of the UR5's and 91.1–94.6 % of the Panda's
+(two seeds each; the misses are large frictions; method.md §11, ``benchmarks/
+kind_phase.py``, validation.md).
 """
 
 from __future__ import annotations
