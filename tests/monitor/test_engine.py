@@ -100,8 +100,8 @@ def with_harmonics(a, rng, third=(0.0, 0.0, 0.0, 0.0, 0.0)):
     z[..., 1:] = 1e-3 * (rng.standard_normal((n, HF.size, 2))
                          + 1j * rng.standard_normal((n, HF.size, 2)))
     z[..., 2] += np.asarray(third[:n])[:, None]
-    z[:, 3 * HF > HF[-1], 2] = np.nan
-    z[:, 2 * HF > HF[-1], 1] = np.nan
+    z[:, HF[-1] < 3 * HF, 2] = np.nan
+    z[:, HF[-1] < 2 * HF, 1] = np.nan
     return TestArrays(a.sensors, a.indicator_names, a.f, a.frf, a.htf, a.coherence,
                       a.indicators, HF, z)
 
