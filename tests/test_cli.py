@@ -225,7 +225,7 @@ def test_demo_json(tmp_path):
     assert res.returncode == 0, res.stderr
     weeks = json.loads(res.stdout)["weeks"]
     assert weeks[-1]["located_joint"] == "elbow" and weeks[-1]["located_by"] == "common factor"
-    assert weeks[-1]["fault_kind"] is None
+    assert weeks[-1]["fault_kind"] == "friction"  # by the harmonics of the elbow's own test
 
 
 @pytest.mark.parametrize(("kind", "suffix"), [("sweep", ".csv"), ("stepped", ".json"),

@@ -60,13 +60,13 @@ def test_growing_elbow_backlash_is_located_at_the_elbow(tmp_path):
 def test_model_free_demo_locates_by_the_common_factor(tmp_path):
     """The twin registered as a model without signatures: growing elbow friction is still
     put at the elbow in every alerting week, by the test that changed every sensor alike,
-    and no kind is claimed."""
+    and called friction by the harmonics of that test (method.md §11)."""
     rows = run_demo(tmp_path, weeks=6, fault="elbow_friction", model_free=True)
     alerting = [r for r in rows if r["level"] != "O"]
     assert len(alerting) >= 4
     assert all(r["located_joint"] == "elbow" and r["located_by"] == "common factor"
                for r in alerting)
-    assert all(r["fault_kind"] is None for r in rows)
+    assert all(r["fault_kind"] == ("friction" if r["located_joint"] else None) for r in rows)
 
 
 def test_sensorless_demo_names_joint_kind_and_size_from_the_controller_signals(tmp_path):

@@ -83,8 +83,8 @@ def test_reduced_suite_meets_the_targets(reduced_rows):
 @pytest.mark.slow
 def test_reduced_suite_without_signatures_locates_by_the_common_factor():
     """The same fleet registered under a model without signatures: the joint of every
-    moderate and high fault from the common factor (and the chain rule), no kind, and the
-    non-fault changes named no joint."""
+    moderate and high fault from the common factor (and the chain rule), its kind from the
+    harmonics of the joint's own test, and the non-fault changes named no joint."""
     import dataclasses
 
     rows = run(dataclasses.replace(Suite.reduced(), model_free=True))
@@ -94,8 +94,8 @@ def test_reduced_suite_without_signatures_locates_by_the_common_factor():
     for fault, entry in m["faults"].items():
         for sev in ("moderate", "high"):
             e = entry[sev]
-            assert e["localisation"] == 1.0 and e["classification"] is None, (fault, sev)
-    assert not any(k.endswith(":classification") for k in m["targets"]["checks"])
+            assert e["localisation"] == 1.0 and e["classification"] == 1.0, (fault, sev)
+    assert any(k.endswith(":classification") for k in m["targets"]["checks"])
     for name, c in m["changes"].items():
         # The common factor names no joint for a non-fault change. The chain rule it falls
         # back on can, where one of the visit's tests changed unlike but stayed just below

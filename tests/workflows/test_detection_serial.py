@@ -41,7 +41,8 @@ def test_a_tiny_fleet_with_its_library_and_model_free(monkeypatch, tmp_path):
         high = entry["high"]
         assert high["detection"] == 1.0  # 10 % of the rated torque, a full catalogue gap
         assert high["classification"] is not None
-        assert free["faults"][fault]["high"]["classification"] is None  # no kind model-free
+        # Model-free the kind comes from the harmonics rule.
+        assert free["faults"][fault]["high"]["classification"] is not None
         assert high["thesis"] is not None
     # The non-fault changes: one visit per robot each, reported apart from the faults.
     for name in SERIAL_CHANGES:
