@@ -46,8 +46,8 @@ def demo(
                                        "report (report.html in --out).")] = True,
     model_free: Annotated[bool, _flag(
         "--model-free", help="Register the twin as a robot model without fault signatures: "
-        "the joint then comes from the test that changed every sensor alike, and no kind is "
-        "named (what any other robot gets).")] = False,
+        "the joint then comes from the test that changed every sensor alike and the kind from "
+        "the harmonics of that test (what any other robot gets).")] = False,
     sensorless: Annotated[bool, _flag(
         "--sensorless", help="No accelerometers: the robot's sensors are its controller's "
         "own signals (each joint's encoder, velocity and motor current or torque), as a "
@@ -225,7 +225,8 @@ def bench_detection(
                                                 "JSON to this file.")] = None,
     model_free: Annotated[bool, _flag(
         "--model-free", help="Register the robots under a model without fault signatures: "
-        "localisation by the common factor and the chain rule, no kind.")] = False,
+        "localisation by the common factor and the chain rule, the kind by the harmonics "
+        "rule.")] = False,
     sensors: Annotated[str, typer.Option(
         "--sensors", help="The robots' response sensors: accelerometers (the spec's), "
         "controller (each joint's encoder, velocity and motor effort: no added hardware) or "

@@ -84,8 +84,9 @@ def run_demo(out_dir: Path, weeks: int = 12, fault: str = "elbow_friction",
     per week. A visit is two tests an hour apart, shoulder-excited then elbow-excited; both
     are ingested and assessed, and the second assessment combines the visit. Returns one
     row per week. ``model_free`` registers the twin under a robot model without fault
-    signatures, so the joint comes from the common factor (method.md §8) and no kind is
-    named. ``on_baseline(done, total)`` reports the baseline tests as they are stored.
+    signatures, so the joint comes from the common factor (method.md §8) and the kind from
+    the harmonics of the joint's own test (§11). ``on_baseline(done, total)`` reports the
+    baseline tests as they are stored.
     ``sensorless``: no accelerometers — the robot spec's sensors and the recordings'
     responses are the controller's own signals (each joint's encoder, velocity and motor
     effort; method.md §10), read with the twin's library of those signals (joint, kind
