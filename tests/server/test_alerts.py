@@ -141,3 +141,21 @@ def test_a_level_change_is_published_retained_over_mqtt(db, baselined, recording
         sub.loop_stop()
         sub.disconnect()
     assert alerts.list_alerts(db)[0]["status"] == "sent"
+
+
+def test_an_e_mail_says_how_the_kind_was_read():
+    """A model-free kind is marked as such; one by the library (or an alert recorded before
+    kind_by existed) is not."""
+    from jointscope.server.alerts import email_message
+    from jointscope.server.config import SmtpSettings
+
+    smtp = SmtpSettings(host="127.0.0.1", sender="jointscope@example.org")
+    alert = {"alert": 3, "robot": "r1", "excited_joint": "J2", "config": "k", "test": 9,
+             "recorded_at": "2026-12-25T08:00:00+00:00", "old_level": "O", "level": "S",
+             "meaning": "repair at the earliest convenience", "located_joint": "J2",
+             "fault_kind": "friction", "kind_by": "harmonics", "score": 4.2,
+             "to": ["m@example.org"]}
+    assert "Located at joint J2 (friction, by its harmonics)." in \
+        email_message(smtp, alert).get_content()
+    del alert["kind_by"]
+    assert "Located at joint J2 (friction)." in email_message(smtp, alert).get_content()

@@ -38,7 +38,7 @@ def test_upload_baseline_assess_status_export(client, tokens, recordings, db):
     assert job["status"] == "done" and job["attempts"] == 1
     out = job["outcome"]
     assert out["level"] in ("S", "H", "E")  # 2 N·m of friction is no healthy scatter
-    assert set(out) >= {"test", "level", "located_joint", "fault_kind", "score"}
+    assert set(out) >= {"test", "level", "located_joint", "fault_kind", "kind_by", "score"}
     view = bearer(tokens["viewer"])
     a = client.get(f"{API}/tests/{out['test']}/assessment", headers=view).json()
     assert a["level"] == out["level"] and a["located_joint"] == out["located_joint"]

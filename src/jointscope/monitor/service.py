@@ -220,6 +220,7 @@ class IngestOutcome:
                 "level": None if a is None else a.level,
                 "located_joint": None if a is None else a.located_joint,
                 "fault_kind": None if a is None else a.fault_kind,
+                "kind_by": None if a is None else a.kind_method,
                 "score": None if a is None else a.score}
 
 

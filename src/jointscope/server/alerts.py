@@ -94,7 +94,8 @@ def _record(store: Store, config: ServerConfig, outcome: IngestOutcome) -> list[
     payload = {"robot": outcome.robot, "excited_joint": a.excited_joint, "config": key,
                "test": a.test, "recorded_at": a.recorded_at, "old_level": old,
                "level": a.level, "meaning": a.meaning, "located_joint": a.located_joint,
-               "fault_kind": a.fault_kind, "score": a.to_dict()["score"]}
+               "fault_kind": a.fault_kind, "kind_by": a.kind_method,
+               "score": a.to_dict()["score"]}
     now = datetime.now(UTC)
     ids = []
     with Session(store.engine) as s, s.begin():
@@ -189,7 +190,8 @@ def email_message(smtp: SmtpSettings, alert: Mapping[str, Any]):
     lines = [f"Robot {alert['robot']}: the condition of its {alert['excited_joint']}-excited "
              f"test changed from {old} to {alert['level']} — {alert['meaning']}.", ""]
     if alert.get("located_joint"):
-        kind = f" ({alert['fault_kind']})" if alert.get("fault_kind") else ""
+        by = ", by its harmonics" if alert.get("kind_by") == "harmonics" else ""
+        kind = f" ({alert['fault_kind']}{by})" if alert.get("fault_kind") else ""
         lines.append(f"Located at joint {alert['located_joint']}{kind}.")
     lines += [f"Test {alert['test']}, recorded {alert['recorded_at']}; change score "
               f"{alert['score']:.2f}." if isinstance(alert.get("score"), int | float) else

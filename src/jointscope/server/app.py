@@ -90,6 +90,9 @@ class OutcomeOut(BaseModel):
                                           "configuration has no baseline.")
     located_joint: str | None
     fault_kind: str | None
+    kind_by: str | None = Field(None, description="How the kind was read: 'signature' (the "
+                                "model's library), 'harmonics' (model-free, the joint's own "
+                                "test), or null.")
     score: float | None
     reassessed: bool
     duplicate: bool = Field(description="The file was stored already: this is its test.")

@@ -112,6 +112,7 @@ class JobInfo:
     created_at, started_at, finished_at : datetime or None
     outcome : mapping or None
         When done: ``test``, ``robot``, ``level``, ``located_joint``, ``fault_kind``,
+        ``kind_by`` ("signature", "harmonics" or None),
         ``score``, ``reassessed``, ``duplicate`` (the file was stored already).
     error : str or None
         When failed: what is wrong and what to do.
