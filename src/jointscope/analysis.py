@@ -533,15 +533,15 @@ def _harmonics(x: np.ndarray, recording: Recording, responses, plan: TestPlan
                ) -> tuple[np.ndarray, dict[str, np.ndarray]] | None:
     """The bands' centres and every response's harmonics per unit command; None where the
     recorded command is not the plan's sweep (logged, not a warning of the test: only the
-    model-free kind rule reads them, and it says so when they are missing)."""
+    model-free kind rule reads them; without them it names no kind)."""
     ex = plan.excitation
-    f_high = min(ex.f_high, recording.sample_rate / 2)
+    top = min(ex.f_high, recording.sample_rate / 2)
     y = np.stack([recording.samples(c.name) for c in responses])
     try:
         h: SweepHarmonics = sweep_harmonics(
             x, y, recording.sample_rate, duration=ex.duration, f_low=ex.f_low,
-            f_high=f_high, mode=ex.mode, orders=HARMONIC_ORDERS,
-            band_width=min(BAND_WIDTH, (f_high - ex.f_low) / 10))
+            f_high=ex.f_high, mode=ex.mode, orders=HARMONIC_ORDERS,
+            band_width=min(BAND_WIDTH, (top - ex.f_low) / 10), f_max=top)
     except SignalError as exc:
         log.info("harmonics not computed: %s", exc)
         return None

@@ -234,3 +234,15 @@ def test_a_pure_lost_motion_with_no_inertia_behind_it_reads_as_friction(half_gap
     f, z = _harmonics_of(np.gradient(_play(position, half_gap), 1 / FS), rng)
     k = harmonic_kind(f, z, base)
     assert k.kind == "friction" and 0.5 < k.phase < 0.9
+
+
+@pytest.mark.parametrize("stored", [{}, {"kind": "wear"}, {"kind": "friction", "phase": None},
+                                    {"kind": "backlash", "bands": "x", "even": "y"}, []])
+def test_a_damaged_stored_harmonic_kind_reads_as_no_kind_or_with_nan(stored):
+    from jointscope.monitor.kind import HarmonicKind
+
+    k = HarmonicKind.from_dict(stored)
+    if isinstance(stored, dict) and stored.get("kind") in ("friction", "backlash"):
+        assert k.kind == stored["kind"] and k.bands == 0 and np.isnan(k.phase)
+    else:
+        assert k is None

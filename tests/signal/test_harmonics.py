@@ -83,3 +83,31 @@ def test_a_command_that_is_not_the_sweep_is_refused():
     with pytest.raises(SignalError, match="start with 1"):
         sweep_harmonics(_command(), _command(), FS, duration=DURATION, f_low=0.0,
                         f_high=F_HIGH, orders=(2, 3))
+
+
+def test_the_up_sweep_s_jump_back_loses_no_band():
+    """Two cycles of an "up" sweep: the jump from f_high back to f_low leaves one sample of
+    finite-difference frequency in a middle band, which must not void that band."""
+    t = np.arange(int(FS * 2 * DURATION)) / FS
+    x = A * np.sin(sweep_phase(t, DURATION, 0.0, F_HIGH, "up"))
+    h = sweep_harmonics(x, x[None], FS, duration=DURATION, f_low=0.0, f_high=F_HIGH,
+                        mode="up", orders=(1, 2, 3))
+    # Every band but the lowest (under MIN_PERIODS periods a pass) — the jump's 20 Hz too.
+    assert np.all(np.isfinite(h.command[1:])) and np.all(np.isfinite(h.order(1)[:, 1:]))
+    np.testing.assert_allclose(h.frf[0, 1:], 1.0, atol=1e-3)
+
+
+def test_bands_stop_at_f_max_while_the_phase_follows_the_plan():
+    x = _command()
+    h = sweep_harmonics(x, x[None], FS, duration=DURATION, f_low=0.0, f_high=F_HIGH,
+                        mode="up-down", orders=(1, 2, 3), f_max=F_HIGH / 2)
+    assert h.f.max() < F_HIGH / 2 and np.all(np.isfinite(h.order(1)[:, 2:]))
+    np.testing.assert_allclose(h.frf[0, 2:], 1.0, atol=1e-3)
+    assert np.all(np.isnan(h.order(3)[:, 3 * (h.f + 1.0) > F_HIGH / 2 + 1e-9]))
+
+
+def test_a_command_with_nan_samples_is_refused():
+    x = _command()
+    x[100] = np.nan
+    with pytest.raises(SignalError, match="does not follow"):
+        _harm(x, x[None])

@@ -156,7 +156,8 @@ def assess_test(
         The visit's other tests (see :func:`visit_partners`), at most one per excited joint.
     library : SignatureLibrary, optional
         The robot model's fault signatures; without one the joint comes from the common
-        factor or the chain rule, and no kind is named.
+        factor or the chain rule, and the kind from the harmonics of the joint's own test
+        (:func:`~jointscope.monitor.kind.harmonic_kind`; none without them).
     sizes : SizeModel, optional
         The model's size relations (:mod:`jointscope.monitor.quantify`): a fault located
         by its signature then gets its size in physical units.
@@ -379,7 +380,7 @@ def _locate(visit: Visit, chain, spec: RobotSpec, limits: Limits,
         # a change that looks like none of the joint faults (payload, tooling, structure).
         # It alerts, but names no joint — unless the controller's signals put it at the
         # joint the library's closest signature is of: two readings agree (a fault smaller
-        # than the library's, say); the kind stays unnamed.
+        # than the library's, say); the kind is then the harmonics rule's.
         if (joint_side is not None and joint_side.joint is not None and alerts
                 and joint_side.joint == d.joint):
             return (replace(visit, located_by="joint signals"), joint_side.joint,

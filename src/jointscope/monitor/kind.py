@@ -312,10 +312,19 @@ class HarmonicKind:
                 "even": self.even if np.isfinite(self.even) else None, "bands": self.bands}
 
     @classmethod
-    def from_dict(cls, d) -> HarmonicKind:
-        even = d.get("even")
-        return cls(kind=str(d["kind"]), phase=float(d["phase"]),
-                   even=float("nan") if even is None else float(even), bands=int(d["bands"]))
+    def from_dict(cls, d) -> HarmonicKind | None:
+        """Read back :meth:`to_dict`; None for a record without a valid kind (a stored
+        detail that was edited or truncated), which then reads as no kind."""
+        if not isinstance(d, dict) or d.get("kind") not in ("friction", "backlash"):
+            return None
+
+        def number(key: str) -> float:
+            v = d.get(key)
+            return float(v) if isinstance(v, int | float) else float("nan")
+
+        bands = d.get("bands")
+        return cls(kind=d["kind"], phase=number("phase"), even=number("even"),
+                   bands=int(bands) if isinstance(bands, int) else 0)
 
 
 def _interp_complex(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:

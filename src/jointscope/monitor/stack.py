@@ -40,8 +40,8 @@ class TestArrays:
         The bands' centres of ``harmonics`` [Hz].
     harmonics : ndarray, shape (n_sensors, n_bands, n_orders), complex, optional
         Each sensor's harmonics per unit command (:data:`jointscope.analysis.
-        HARMONIC_ORDERS`); None if any sensor lacks them (tests stored before 0.3, a
-        command that was not the plan's sweep).
+        HARMONIC_ORDERS`); None if any sensor lacks them (tests stored before migration
+        0007, a command that was not the plan's sweep).
     """
 
     __test__ = False  # not a pytest test class

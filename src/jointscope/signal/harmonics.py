@@ -27,7 +27,8 @@ from jointscope.signal.excitation import sweep_phase
 #: the model-free kind rule reads the 2nd and 3rd, :mod:`jointscope.monitor.kind`).
 ORDERS = (1, 2, 3)
 #: The width of a band of the fundamental [Hz]: narrow enough that an FRF hardly changes
-#: over it, wide enough that a 30 s sweep of 60 Hz spends about 2 s in it.
+#: over it, wide enough that the thesis's sweep (0 → 60 → 0 Hz in 30 s) spends 0.5 s, 10 to
+#: 30 periods, in it on each pass.
 BAND_WIDTH = 2.0
 #: A band needs this many samples (else NaN).
 MIN_SAMPLES = 20
@@ -78,8 +79,8 @@ class SweepHarmonics:
 
 def sweep_harmonics(x: np.ndarray, y: np.ndarray, sample_rate: float, *, duration: float,
                     f_low: float, f_high: float, mode: str = "up-down",
-                    orders: tuple[int, ...] = ORDERS, band_width: float = BAND_WIDTH
-                    ) -> SweepHarmonics:
+                    orders: tuple[int, ...] = ORDERS, band_width: float = BAND_WIDTH,
+                    f_max: float | None = None) -> SweepHarmonics:
     """Demodulate responses of a sine-sweep test at multiples of the sweep's phase.
 
     Parameters
@@ -96,6 +97,10 @@ def sweep_harmonics(x: np.ndarray, y: np.ndarray, sample_rate: float, *, duratio
         Harmonic orders; must start with 1.
     band_width : float
         [Hz] of the fundamental per band.
+    f_max : float, optional
+        The highest frequency the bands (and the harmonics in them) may reach [Hz], e.g.
+        the Nyquist frequency of a recording below the plan's ``f_high``; default
+        ``f_high``. The sweep's phase always follows the plan's ``f_high``.
 
     Returns
     -------
@@ -119,10 +124,11 @@ def sweep_harmonics(x: np.ndarray, y: np.ndarray, sample_rate: float, *, duratio
     t = np.arange(x.size) / sample_rate
     phase = sweep_phase(t, duration, f_low, f_high, mode)
     f_inst = np.gradient(phase, t) / (2.0 * np.pi) if x.size > 1 else np.zeros(1)
-    edges = np.arange(max(f_low, 0.25 * band_width), f_high + band_width, band_width)
-    edges = edges[edges <= f_high + 1e-9]
+    top = f_high if f_max is None else min(f_high, f_max)
+    edges = np.arange(max(f_low, 0.25 * band_width), top + band_width, band_width)
+    edges = edges[edges <= top + 1e-9]
     if edges.size < 2:
-        raise SignalError(f"the sweep's band {f_low:g}–{f_high:g} Hz is narrower than one "
+        raise SignalError(f"the sweep's band {f_low:g}–{top:g} Hz is narrower than one "
                           f"harmonic band of {band_width:g} Hz")
     band = np.searchsorted(edges, f_inst, side="right") - 1
     n_bands = edges.size - 1
@@ -134,14 +140,20 @@ def sweep_harmonics(x: np.ndarray, y: np.ndarray, sample_rate: float, *, duratio
         m = band == b
         if np.count_nonzero(m) < MIN_SAMPLES:
             continue
-        runs = _runs(m)
+        # A run of a few samples is no pass: the "up" sweep's jump back from f_high to
+        # f_low puts one sample (its finite-difference frequency) in a middle band.
+        runs = [r for r in _runs(m) if r.size >= MIN_SAMPLES]
+        if not runs:
+            continue
+        m = np.zeros_like(m)
+        m[np.concatenate(runs)] = True
         centre = 0.5 * (edges[b] + edges[b + 1])
         if min(len(r) for r in runs) * centre / sample_rate < MIN_PERIODS:
             continue
         w = _tapers(m, runs)[m]
         u = np.sum(w * x0[m] * np.exp(-1j * phase[m]))
         rms = float(np.sqrt(np.sum(w * x0[m] ** 2)))
-        if rms == 0.0 or abs(u) < MIN_COMMAND_MATCH * rms / np.sqrt(2.0):
+        if not (rms > 0.0 and abs(u) >= MIN_COMMAND_MATCH * rms / np.sqrt(2.0)):
             match = abs(u) * np.sqrt(2) / rms if rms else 0.0
             raise SignalError(
                 f"the command does not follow the plan's sweep around {centre:.3g} Hz "
@@ -150,7 +162,7 @@ def sweep_harmonics(x: np.ndarray, y: np.ndarray, sample_rate: float, *, duratio
         r = u / abs(u)
         command[b] = abs(u)
         for i, k in enumerate(orders):
-            if k * edges[b + 1] > f_high + 1e-9:
+            if k * edges[b + 1] > top + 1e-9:
                 continue
             values[..., b, i] = np.sum(w * y0[..., m] * np.exp(-1j * k * phase[m]),
                                        axis=-1) / r**k
@@ -171,7 +183,7 @@ def _tapers(mask: np.ndarray, runs: list[np.ndarray]) -> np.ndarray:
     Why a taper: a pass holds only a few periods of the lowest bands' fundamental, and a
     plain mean over a non-integer number of periods leaks the other harmonics into the one
     demodulated (8 % at two periods); the Hann taper's sidelobes fall off fast enough that
-    two periods of the difference frequency leave well under 1 %."""
+    three periods leave under 0.5 % (4 % at two: :data:`MIN_PERIODS`)."""
     w = np.zeros(mask.size)
     for run in runs:
         w[run] = np.hanning(run.size + 2)[1:-1]
