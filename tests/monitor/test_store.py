@@ -392,7 +392,9 @@ def test_without_a_signature_library_the_common_factor_locates_the_joint(db_url,
         a = service.assess_stored(store, ingest(6, "shoulder", {"faults.elbow_friction": 0.4}))
         assert a.location_method == "chain" and set(a.common) == {"shoulder"}
         assert a.located_joint != "shoulder" and a.to_excite == ("elbow",)
-        assert "excite the elbow at this visit too" in test_report(store, a.test)
+        page = test_report(store, a.test)
+        assert "excite the elbow at this visit too" in page
+        assert a.fault_kind is None and "no kind is named: the harmonics rule needs" in page
         assert not service.assessment(store, a.test - 1).to_excite  # the payload visit had both
         status = {r.excited_joint: r.assessment for r in service.status(store, "arm-7")}
         assert status["elbow"].location_method == "common factor"
