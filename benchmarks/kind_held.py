@@ -37,16 +37,10 @@ import numpy as np
 
 from jointscope.monitor.kind import physics_kind
 from jointscope.workflows.detection import keep_tests, load_kept
+from kind_rule import fault_joint
 
 ROOT = Path(__file__).resolve().parents[1]
 SEVERITIES = ("low", "moderate", "high")
-
-
-def fault_joint(fault: str, joints) -> str:
-    for j in sorted(joints, key=len, reverse=True):
-        if fault.startswith(j + "_"):
-            return j
-    raise ValueError(fault)
 
 
 def simulate(args) -> Path:
